@@ -1,0 +1,327 @@
+"""The paper's discretization (section III, "Discretizing the Object").
+
+An object is sampled on a cubic space lattice of spacing alpha: the particle psi_ijk sits at
+lattice point (a, b, c) when that point lies inside the shape, else psi_ijk is empty. Springs
+join lattice neighbours, each with its rest length, and form the Kelvin network of Fig. 3.
+
+How alpha is chosen when it is not given (the paper derives it from density):
+one particle of nominal mass m_p per lattice cell, so alpha = (m_p / rho)^(1/3) with
+rho = mass / volume. alpha is then clamped: at most ``size / (min_layers - 1)`` along the
+smallest extent (so the squeeze axis always has inner particles), and raised until the
+particle count fits ``max_particles`` (the node budget of the physics backends).
+
+For a box of sides X, Y, Z that are multiples of alpha the count equals the paper's formula
+V/alpha^3 + sum A/alpha^2 + sum d/alpha + 1 = (X/alpha + 1)(Y/alpha + 1)(Z/alpha + 1).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from envs.objects import ObjectSpec
+
+DEFAULT_PARTICLE_MASS_KG = 0.005
+DEFAULT_MAX_PARTICLES = 2000
+DEFAULT_MIN_LAYERS = 3
+# Explicit integration of a mass-spring network is only trusted well below the period
+# T0 = sqrt(m/k) (the paper's dt << T0); design.md fixes dt <= T0/10.
+EXPLICIT_DT_FRACTION = 0.1
+# Lattice points on the surface count as inside: the tolerance absorbs rounding only.
+_BOUNDARY_TOL = 1e-7
+_BUDGET_GROWTH = 1.01
+
+SPRING_SETS = ("structural", "shear", "body_diagonal", "bending")
+_OFFSETS: dict[str, tuple[tuple[int, int, int], ...]] = {
+    "structural": ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
+    "shear": ((1, 1, 0), (1, -1, 0), (1, 0, 1), (1, 0, -1), (0, 1, 1), (0, 1, -1)),
+    "body_diagonal": ((1, 1, 1), (1, 1, -1), (1, -1, 1), (1, -1, -1)),
+    "bending": ((2, 0, 0), (0, 2, 0), (0, 0, 2)),
+}
+# Kuhn's split of a cube into 6 tetrahedra along the 000-111 diagonal: one tet per order
+# in which the axes are walked. Every cell uses the same split, so shared faces agree.
+_KUHN_TETS = tuple(
+    (
+        (0, 0, 0),
+        tuple(int(a == p[0]) for a in range(3)),
+        tuple(int(a in p[:2]) for a in range(3)),
+        (1, 1, 1),
+    )
+    for p in itertools.permutations(range(3))
+)
+
+
+@dataclass(frozen=True, eq=False)
+class Lattice:
+    """Particles and Kelvin springs of one discretized object (SI units).
+
+    Attributes:
+        points: (N, 3) rest positions in m; lowest particle at z = 0, centred on x = y = 0.
+        grid_index: (N, 3) integer lattice coordinates (i, j, k) of each particle.
+        springs: (S, 2) particle indices joined by a spring.
+        rest_lengths: (S,) rest length l0 of each spring, m.
+        spring_set: (S,) index into ``SPRING_SETS`` naming each spring's set.
+        alpha_m: lattice spacing.
+        particle_mass_kg: m of every particle (the object's mass / N).
+        spring_stiffness_n_per_m, spring_damping_n_s_per_m: k and mu of every spring.
+        faces_minus_x, faces_plus_x: (N,) particles with no neighbour towards -x / +x: the
+            ones the -x and +x palms meet.
+        spec: the object discretized.
+    """
+
+    points: np.ndarray
+    grid_index: np.ndarray
+    springs: np.ndarray
+    rest_lengths: np.ndarray
+    spring_set: np.ndarray
+    alpha_m: float
+    particle_mass_kg: float
+    spring_stiffness_n_per_m: float
+    spring_damping_n_s_per_m: float
+    faces_minus_x: np.ndarray
+    faces_plus_x: np.ndarray
+    spec: ObjectSpec
+
+    @property
+    def num_particles(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def num_springs(self) -> int:
+        return int(self.springs.shape[0])
+
+    def springs_in(self, name: str) -> np.ndarray:
+        """The (s, 2) springs of one set, e.g. ``springs_in("shear")``."""
+        if name not in SPRING_SETS:
+            raise ValueError(f"spring set {name!r} is unknown; allowed: {SPRING_SETS}")
+        return self.springs[self.spring_set == SPRING_SETS.index(name)]
+
+    def oscillation_period_s(self) -> float:
+        """The paper's T0 = sqrt(m / k) of one particle on one spring."""
+        return math.sqrt(self.particle_mass_kg / self.spring_stiffness_n_per_m)
+
+    def max_stable_dt_s(self) -> float:
+        """Largest explicit timestep this lattice accepts: T0 / 10."""
+        return EXPLICIT_DT_FRACTION * self.oscillation_period_s()
+
+    # -- export ---------------------------------------------------------------------------
+    def tetrahedra(self) -> np.ndarray:
+        """(T, 4) positively oriented tetrahedra covering every particle.
+
+        The hexahedral cells whose 8 corners are all particles are split into Kuhn's six
+        tetrahedra; so is every partial cell's tet whose 4 corners exist. A fringe particle
+        in no such tet (a sphere's pole, say) is tied in by one tet with its 3 nearest
+        non-coplanar spring neighbours, so a loader sees no free node.
+        """
+        lookup = _lookup_grid(self.grid_index)
+        tets = []
+        n = np.array(lookup.shape) - 1
+        origins = np.stack(np.meshgrid(*(np.arange(max(m, 0)) for m in n), indexing="ij"), -1)
+        origins = origins.reshape(-1, 3)
+        for corners in _KUHN_TETS:
+            ids = np.stack([lookup[tuple((origins + c).T)] for c in corners], axis=1)
+            tets.append(ids[np.all(ids >= 0, axis=1)])
+        tet = np.concatenate(tets) if tets else np.zeros((0, 4), dtype=np.int64)
+        tet = _attach_fringe(self, tet)
+        return _orient(self.points, tet)
+
+    def to_vtk_tetra(self, path: str | Path) -> Path:
+        """Write a legacy ASCII VTK unstructured grid of tetrahedra (cell type 10).
+
+        Node i of the file is particle i, so ``pybullet.loadSoftBody`` gives N nodes in
+        lattice order. One point and one cell per line, the layout Bullet's reader expects.
+        """
+        path = Path(path)
+        tet = self.tetrahedra()
+        lines = [
+            "# vtk DataFile Version 2.0",
+            f"softgrasp lattice {self.spec.shape} alpha={self.alpha_m:.6g}",
+            "ASCII",
+            "DATASET UNSTRUCTURED_GRID",
+            f"POINTS {self.num_particles} double",
+        ]
+        lines += [f"{x:.9g} {y:.9g} {z:.9g}" for x, y, z in self.points]
+        lines.append(f"CELLS {len(tet)} {5 * len(tet)}")
+        lines += [f"4 {a} {b} {c} {d}" for a, b, c, d in tet]
+        lines.append(f"CELL_TYPES {len(tet)}")
+        lines += ["10"] * len(tet)
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+    def surface_mesh(self, points: np.ndarray | None = None):
+        """A trimesh of the tetrahedra's boundary faces, outward, vertex i = particle i.
+
+        Pass deformed ``points`` (N, 3) to draw a simulated state on the same faces.
+        """
+        import trimesh
+
+        tet = self.tetrahedra()
+        a, b, c, d = tet.T
+        faces = np.concatenate(
+            [np.stack(f, 1) for f in ((a, c, b), (a, b, d), (a, d, c), (b, c, d))]
+        )
+        key = np.sort(faces, axis=1)
+        _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        boundary = faces[counts[inverse.ravel()] == 1]
+        verts = self.points if points is None else np.asarray(points)
+        return trimesh.Trimesh(verts, boundary, process=False)
+
+
+def _lookup_grid(grid_index: np.ndarray) -> np.ndarray:
+    """Dense array, padded by 2 cells, mapping lattice coordinates to particle id or -1."""
+    shape = tuple(int(s) + 3 for s in grid_index.max(axis=0))
+    lookup = -np.ones(shape, dtype=np.int64)
+    lookup[tuple(grid_index.T)] = np.arange(len(grid_index))
+    return lookup
+
+
+def _attach_fringe(lat: Lattice, tet: np.ndarray) -> np.ndarray:
+    covered = np.zeros(lat.num_particles, dtype=bool)
+    covered[tet.ravel()] = True
+    if covered.all():
+        return tet
+    extra = []
+    min_volume = lat.alpha_m**3 / 60.0  # a tenth of one Kuhn tet: rejects near-coplanar picks
+    for p in np.flatnonzero(~covered):
+        mask = (lat.springs == p).any(axis=1)
+        nbr = lat.springs[mask].ravel()
+        nbr = nbr[nbr != p]
+        nbr = nbr[np.argsort(lat.rest_lengths[mask], kind="stable")][:10]
+        found = None
+        for a, b, c in itertools.combinations(nbr.tolist(), 3):
+            e = lat.points[[a, b, c]] - lat.points[p]
+            if abs(np.linalg.det(e)) / 6.0 > min_volume:
+                found = (int(p), a, b, c)
+                break
+        if found is None:
+            raise ValueError(
+                f"particle {p} at {lat.points[p]} has no three non-coplanar spring neighbours;"
+                f" alpha_m={lat.alpha_m:g} is too coarse for this shape, use a smaller alpha_m"
+            )
+        extra.append(found)
+    return np.concatenate([tet, np.asarray(extra, dtype=np.int64)])
+
+
+def _orient(points: np.ndarray, tet: np.ndarray) -> np.ndarray:
+    p = points[tet]
+    vol = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])
+    tet = tet.copy()
+    flip = vol < 0
+    tet[flip, 1], tet[flip, 2] = tet[flip, 2], tet[flip, 1].copy()
+    return tet
+
+
+def _grid_points(spec: ObjectSpec, alpha_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice points inside the shape: the paper's psi_ijk, centred on the object."""
+    size = np.asarray(spec.size_m)
+    counts = np.floor(size / alpha_m * (1 + _BOUNDARY_TOL) + _BOUNDARY_TOL).astype(int) + 1
+    axes = [(np.arange(n) - (n - 1) / 2.0) * alpha_m for n in counts]
+    idx = np.stack(np.meshgrid(*(np.arange(n) for n in counts), indexing="ij"), -1).reshape(-1, 3)
+    pts = np.stack([axes[a][idx[:, a]] for a in range(3)], axis=1)
+    inside = spec.contains(pts, tol_m=_BOUNDARY_TOL * alpha_m)
+    return pts[inside], idx[inside]
+
+
+def _density_alpha(spec: ObjectSpec, particle_mass_kg: float, min_layers: int) -> float:
+    alpha = (particle_mass_kg / spec.density_kg_per_m3()) ** (1.0 / 3.0)
+    return min(alpha, min(spec.size_m) / (min_layers - 1))
+
+
+def discretize(
+    spec: ObjectSpec,
+    alpha_m: float | None = None,
+    max_particles: int = DEFAULT_MAX_PARTICLES,
+    particle_mass_kg: float = DEFAULT_PARTICLE_MASS_KG,
+    min_layers: int = DEFAULT_MIN_LAYERS,
+    spring_sets: tuple[str, ...] = SPRING_SETS,
+) -> Lattice:
+    """Discretize ``spec`` into a :class:`Lattice` (see the module docstring for alpha)."""
+    if max_particles < 8:
+        raise ValueError(f"max_particles={max_particles!r} must be at least 8")
+    if min_layers < 2:
+        raise ValueError(f"min_layers={min_layers!r} must be at least 2")
+    unknown = set(spring_sets) - set(SPRING_SETS)
+    if unknown or not spring_sets:
+        raise ValueError(f"spring_sets={spring_sets!r}: choose from {SPRING_SETS}")
+    if alpha_m is not None:
+        if not (isinstance(alpha_m, (int, float)) and math.isfinite(alpha_m) and alpha_m > 0):
+            raise ValueError(f"alpha_m={alpha_m!r} must be a positive finite length in metres")
+        pts, idx = _grid_points(spec, alpha_m)
+        if len(pts) > max_particles:
+            raise ValueError(
+                f"alpha_m={alpha_m:g} gives {len(pts)} particles, above max_particles="
+                f"{max_particles}; use a larger alpha_m or raise max_particles"
+            )
+    else:
+        check = particle_mass_kg
+        if not (math.isfinite(check) and check > 0):
+            raise ValueError(f"particle_mass_kg={check!r} must be positive and finite")
+        alpha_m = _density_alpha(spec, particle_mass_kg, min_layers)
+        pts, idx = _grid_points(spec, alpha_m)
+        while len(pts) > max_particles:
+            alpha_m *= max((len(pts) / max_particles) ** (1.0 / 3.0), _BUDGET_GROWTH)
+            pts, idx = _grid_points(spec, alpha_m)
+    if len(pts) < 2:
+        raise ValueError(
+            f"alpha_m={alpha_m:g} leaves {len(pts)} particle(s) inside a {spec.shape} of size"
+            f" {spec.size_m}; use a smaller alpha_m"
+        )
+    idx = idx - idx.min(axis=0)
+    pts = pts.copy()
+    centre = (pts.min(axis=0) + pts.max(axis=0)) / 2.0
+    pts[:, :2] -= centre[:2]
+    pts[:, 2] -= pts[:, 2].min()
+    lookup = _lookup_grid(idx)
+    springs, sets = [], []
+    for set_id, name in enumerate(SPRING_SETS):
+        if name not in spring_sets:
+            continue
+        for off in _OFFSETS[name]:
+            j = lookup[tuple((idx + off).T)] if min(off) >= 0 else _shifted(lookup, idx, off)
+            keep = j >= 0
+            springs.append(np.stack([np.flatnonzero(keep), j[keep]], axis=1))
+            sets.append(np.full(int(keep.sum()), set_id, dtype=np.int8))
+    springs_arr = np.concatenate(springs).astype(np.int64)
+    _check_connected(len(pts), springs_arr, alpha_m, spec)
+    rest = np.linalg.norm(pts[springs_arr[:, 1]] - pts[springs_arr[:, 0]], axis=1)
+    minus = _shifted(lookup, idx, (-1, 0, 0)) < 0
+    plus = lookup[tuple((idx + (1, 0, 0)).T)] < 0
+    return Lattice(
+        points=pts,
+        grid_index=idx,
+        springs=springs_arr,
+        rest_lengths=rest,
+        spring_set=np.concatenate(sets),
+        alpha_m=float(alpha_m),
+        particle_mass_kg=spec.mass_kg / len(pts),
+        spring_stiffness_n_per_m=spec.spring_stiffness_n_per_m,
+        spring_damping_n_s_per_m=spec.spring_damping_n_s_per_m,
+        faces_minus_x=minus,
+        faces_plus_x=plus,
+        spec=spec,
+    )
+
+
+def _shifted(lookup: np.ndarray, idx: np.ndarray, off: tuple[int, int, int]) -> np.ndarray:
+    """Particle ids at ``idx + off`` or -1, for offsets that may step below index 0."""
+    target = idx + np.asarray(off)
+    valid = np.all(target >= 0, axis=1)
+    out = -np.ones(len(idx), dtype=np.int64)
+    out[valid] = lookup[tuple(target[valid].T)]
+    return out
+
+
+def _check_connected(n: int, springs: np.ndarray, alpha_m: float, spec: ObjectSpec) -> None:
+    graph = coo_matrix((np.ones(len(springs)), (springs[:, 0], springs[:, 1])), shape=(n, n))
+    count, _ = connected_components(graph, directed=False)
+    if count != 1:
+        raise ValueError(
+            f"alpha_m={alpha_m:g} splits the {spec.shape} into {count} disconnected parts;"
+            " use a smaller alpha_m"
+        )

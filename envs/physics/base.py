@@ -1,0 +1,136 @@
+"""What every physics backend offers the procedures: a two-palm squeeze-and-lift rig.
+
+The procedures (``envs/procedures.py``) are written against :class:`GraspBackend` only, so
+PyBullet's soft body (``bullet.py``) and the paper's own particle system (``particles.py``)
+run them unchanged. A backend simulates ``batch_size`` independent copies of one object
+(PyBullet: always 1); every command takes a scalar or one value per copy, every sensor
+returns one row per copy.
+
+Frame: palms squeeze along x (palm 0 on the -x side, palm 1 on +x), the lift raises along z,
+the object rests on the ground at z = 0, centred on x = y = 0, as ``Lattice`` places it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from envs.lattice import Lattice
+from envs.objects import ObjectSpec
+
+GRAVITY_M_S2 = 9.81
+
+
+class SimulationDiverged(RuntimeError):
+    """The simulation blew up; the message says when (simulated s) and what was seen."""
+
+    def __init__(self, time_s: float, cause: str) -> None:
+        super().__init__(f"simulation diverged at t={time_s:.4f} s: {cause}")
+        self.time_s = time_s
+        self.cause = cause
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """What the rig reads, one row per batch copy, SI units.
+
+    Attributes:
+        time_s: simulated time since reset.
+        palm_force_n: (B, 2) filtered normal force each palm presses on the object (>= 0).
+        palm_x_m: (B, 2) x of each palm's contact face (palm 0 at -x, palm 1 at +x).
+        lift_z_m: (B,) height of the lift above its start (both palms ride on it).
+        lowest_z_m: (B,) the object's lowest point above the ground.
+        centroid_m: (B, 3) mean particle position.
+        bbox_min_m, bbox_max_m: (B, 3) the object's axis-aligned bounding box.
+        ground_force_n: (B,) normal force the ground carries: a scale reading of the weight
+            while the object rests on it untouched.
+    """
+
+    time_s: float
+    palm_force_n: np.ndarray
+    palm_x_m: np.ndarray
+    lift_z_m: np.ndarray
+    lowest_z_m: np.ndarray
+    centroid_m: np.ndarray
+    bbox_min_m: np.ndarray
+    bbox_max_m: np.ndarray
+    ground_force_n: np.ndarray
+
+    @property
+    def palm_gap_m(self) -> np.ndarray:
+        """(B,) distance between the two palm faces."""
+        return self.palm_x_m[:, 1] - self.palm_x_m[:, 0]
+
+    @property
+    def squeeze_force_n(self) -> np.ndarray:
+        """(B,) the mean of the two palms' forces."""
+        return self.palm_force_n.mean(axis=1)
+
+
+@runtime_checkable
+class GraspBackend(Protocol):
+    """The rig as the procedures drive it. Methods raise ``SimulationDiverged`` on blow-up."""
+
+    @property
+    def batch_size(self) -> int: ...
+
+    @property
+    def dt_s(self) -> float: ...
+
+    @property
+    def time_s(self) -> float: ...
+
+    def reset(self, spec: ObjectSpec, lattice: Lattice | None = None) -> Sensors:
+        """Build the world: object at rest on the ground, palms open clear of it, lift at 0.
+
+        The lattice defaults to ``discretize(spec)``; returns the settled sensor reading.
+        """
+        ...
+
+    def open_palms(self, gap_m: float | np.ndarray) -> None:
+        """Put the palms at ``gap_m`` apart, symmetric about x = 0, out of force mode."""
+        ...
+
+    def squeeze_force(self, force_n: float | np.ndarray, ramp_s: float) -> None:
+        """Force mode: each palm pushes inward with ``force_n``, ramped in over ``ramp_s``."""
+        ...
+
+    def squeeze_gap(self, gap_m: float | np.ndarray, rate_m_s: float) -> None:
+        """Displacement mode: move the palms, symmetric about x = 0, to ``gap_m`` apart at
+        ``rate_m_s`` (closing speed of the gap), then hold them there stiffly."""
+        ...
+
+    def lift_to(self, height_m: float | np.ndarray, duration_s: float) -> None:
+        """Raise the lift from where it is to ``height_m`` along :func:`lift_profile`."""
+        ...
+
+    def advance(self, duration_s: float) -> Sensors:
+        """Simulate ``duration_s`` (rounded up to whole steps); return the sensors after it."""
+        ...
+
+    def sensors(self) -> Sensors: ...
+
+    def close(self) -> None: ...
+
+
+def lift_profile(t_s: np.ndarray | float, height_m: float, duration_s: float) -> np.ndarray:
+    """Minimum-jerk lift from 0 to ``height_m`` in ``duration_s``: zero speed and
+    acceleration at both ends, so the only inertial load is the profile's own."""
+    s = np.clip(np.asarray(t_s, dtype=float) / duration_s, 0.0, 1.0)
+    return height_m * (10 * s**3 - 15 * s**4 + 6 * s**5)
+
+
+def lift_peak_accel_m_s2(height_m: float, duration_s: float) -> float:
+    """Peak |acceleration| of :func:`lift_profile`: 10 h / (sqrt(3) T^2)."""
+    return 10.0 * abs(height_m) / (math.sqrt(3.0) * duration_s**2)
+
+
+def as_batch(value: float | np.ndarray, batch_size: int, name: str) -> np.ndarray:
+    """Broadcast a command to one float per copy, refusing NaN and wrong lengths."""
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (batch_size,)).copy()
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}={value!r} must be finite")
+    return arr

@@ -1,0 +1,71 @@
+#!/usr/bin/env python3
+"""The README's two commands, with nothing assumed but Python 3.11 and pip.
+
+    python3 tasks.py demo   # train + evaluate the quick config (for now: the lattice benchmark)
+    python3 tasks.py test   # the test suite
+
+Each command creates ``.venv`` on first use, installs torch's CPU build *before* the project
+(so pip never resolves torch to a multi-GB CUDA build), then ``pip install -e '.[dev]'``.
+The install is redone only when ``pyproject.toml`` changes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+TORCH = "torch==2.13.0"
+
+
+def _venv_python() -> Path:
+    return VENV / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
+
+
+def _run(*cmd: str | os.PathLike[str]) -> None:
+    print("+", " ".join(str(c) for c in cmd), flush=True)
+    subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
+
+
+def ensure_venv() -> Path:
+    """Create and fill .venv unless it is already installed from this pyproject."""
+    py = _venv_python()
+    digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+    stamp = VENV / ".installed"
+    if py.exists() and stamp.exists() and stamp.read_text().strip() == digest:
+        return py
+    if not py.exists():
+        print(f"creating virtualenv {VENV}", flush=True)
+        venv.create(VENV, with_pip=True)
+    _run(py, "-m", "pip", "install", "--quiet", "--upgrade", "pip")
+    _run(py, "-m", "pip", "install", "--quiet", TORCH)
+    _run(py, "-m", "pip", "install", "--quiet", "-e", ".[dev]")
+    stamp.write_text(digest + "\n")
+    return py
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) < 1 or argv[0] not in {"demo", "test", "setup"}:
+        print(__doc__)
+        return 2
+    py = ensure_venv()
+    if argv[0] == "setup":
+        return 0
+    if argv[0] == "test":
+        return subprocess.run([str(py), "-m", "pytest", "-q", *argv[1:]], cwd=ROOT).returncode
+    out = ROOT / "results" / "bench_lattice.txt"
+    code = subprocess.run(
+        [str(py), "benchmarks/bench_lattice.py", "--out", str(out), *argv[1:]], cwd=ROOT
+    ).returncode
+    if code == 0:
+        print(f"results: {out}")
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
