@@ -1,0 +1,150 @@
+"""The procedures' logic against closed-form truth on the analytic rig (no physics engine)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from envs.objects import ObjectSpec
+from envs.physics.base import GRAVITY_M_S2, lift_peak_accel_m_s2
+from envs.procedures import (
+    OracleSettings,
+    ProbeSettings,
+    TrialSettings,
+    fit_through_origin,
+    grasp_trial,
+    measure_damping,
+    measure_deformability,
+    min_grasp_force,
+)
+from tests.analytic_rig import AnalyticRig
+
+SPEC = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, friction=0.5)
+TRIAL = TrialSettings()
+
+
+def coulomb_truth(spec: ObjectSpec, trial: TrialSettings = TRIAL) -> float:
+    a = lift_peak_accel_m_s2(trial.lift_height_m, trial.lift_duration_s)
+    return spec.mass_kg * (GRAVITY_M_S2 + a) / (2 * spec.friction)
+
+
+def test_peak_acceleration_of_the_lift_profile():
+    from envs.physics.base import lift_profile
+
+    t = np.linspace(0, 0.4, 40001)
+    z = lift_profile(t, 0.05, 0.4)
+    a = np.gradient(np.gradient(z, t), t)
+    assert np.abs(a).max() == pytest.approx(lift_peak_accel_m_s2(0.05, 0.4), rel=1e-3)
+    assert z[0] == 0.0 and z[-1] == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize("batch", [1, 3])
+def test_deformability_recovers_the_spring(batch):
+    res = measure_deformability(AnalyticRig(1234.0, batch_size=batch), SPEC)
+    assert len(res) == batch
+    for r in res:
+        assert r.deformability_n_per_m == pytest.approx(1234.0, rel=1e-9)
+        assert r.r_squared == pytest.approx(1.0, abs=1e-12)
+        assert r.weight_n == pytest.approx(0.1 * GRAVITY_M_S2)
+        np.testing.assert_allclose(r.extent_m, SPEC.size_m)
+        assert len(r.forces_n) == len(ProbeSettings().forces_n)
+
+
+def test_damping_recovers_the_damper():
+    (res,) = measure_damping(AnalyticRig(1000.0, damping_n_s_per_m=3.0), SPEC)
+    assert res.damping_n_s_per_m == pytest.approx(3.0, rel=0.02)
+    np.testing.assert_allclose(res.displacements_m, ProbeSettings().damping_displacements_m,
+                               rtol=1e-6)
+
+
+def test_fit_through_origin_r_squared():
+    x = np.array([1.0, 2.0, 3.0])
+    assert fit_through_origin(x, 2 * x) == (pytest.approx(2.0), pytest.approx(1.0))
+    slope, r2 = fit_through_origin(x, np.array([2.0, 4.5, 5.5]))
+    assert 0.0 < r2 < 1.0 and slope == pytest.approx((2 + 9 + 16.5) / 14)
+
+
+def test_trial_outcomes():
+    rig = AnalyticRig(800.0)
+    f_star = coulomb_truth(SPEC)
+    (low,) = grasp_trial(rig, SPEC, 0.8 * f_star)
+    (good,) = grasp_trial(rig, SPEC, 1.05 * f_star)
+    (crush,) = grasp_trial(rig, SPEC, 0.3 * 0.04 * 800.0)  # 30% strain
+    assert low.outcome == "dropped" and not low.success
+    assert good.success and good.lift_height_m == pytest.approx(TRIAL.lift_height_m)
+    assert good.steady_force_n == pytest.approx(1.05 * f_star)
+    assert good.palm_travel_m == pytest.approx(1.05 * f_star / 800.0 / 2)
+    assert crush.crushed and crush.max_strain == pytest.approx(0.3)
+
+
+def test_displacement_mode_trial():
+    rig = AnalyticRig(800.0)
+    travel = 1.1 * coulomb_truth(SPEC) / 800.0 / 2  # per palm, 10% over the needed force
+    (res,) = grasp_trial(rig, SPEC, travel, control_mode="displacement")
+    assert res.success and res.palm_travel_m == pytest.approx(travel, rel=1e-6)
+    with pytest.raises(ValueError, match="control_mode"):
+        grasp_trial(rig, SPEC, travel, control_mode="magic")
+    with pytest.raises(ValueError, match="command"):
+        grasp_trial(rig, SPEC, math.nan)
+
+
+@pytest.mark.parametrize("batch", [1, 4])
+def test_iterative_lifting_finds_the_coulomb_force(batch):
+    res = min_grasp_force(AnalyticRig(800.0, batch_size=batch), SPEC, tol=0.01)
+    truth = coulomb_truth(SPEC)
+    assert res.feasible and res.monotone
+    assert res.lower_force_n <= truth * 1.001 and res.force_n >= truth * 0.999
+    assert (res.force_n - res.lower_force_n) / res.force_n <= 0.01
+    assert res.palm_travel_m == pytest.approx(res.force_n / 800.0 / 2)
+
+
+def test_batched_search_needs_fewer_passes():
+    single = min_grasp_force(AnalyticRig(800.0, batch_size=1), SPEC, tol=0.005)
+    batched = min_grasp_force(AnalyticRig(800.0, batch_size=8), SPEC, tol=0.005)
+    assert len(batched.trials) / 8 < len(single.trials) / 2
+
+
+def test_first_force_lifting_searches_downwards():
+    cfg = OracleSettings(start_fraction=1.5)
+    res = min_grasp_force(AnalyticRig(800.0), SPEC, settings=cfg, tol=0.02)
+    assert res.lower_force_n < coulomb_truth(SPEC) <= res.force_n
+
+
+def test_infeasible_object_is_flagged():
+    soft = ObjectSpec("box", (0.04, 0.04, 0.04), 2.0, 50.0, friction=0.2)  # crushes first
+    res = min_grasp_force(AnalyticRig(50.0 * 10), soft)
+    assert not res.feasible and math.isinf(res.force_n)
+
+
+def test_oracle_cache_round_trip(tmp_path):
+    first = min_grasp_force(AnalyticRig(800.0), SPEC, cache_dir=tmp_path)
+    files = list(tmp_path.glob("*.json"))
+    assert len(files) == 1 and files[0].name.startswith(SPEC.content_hash())
+
+    class Refuses(AnalyticRig):
+        def reset(self, spec, lattice=None):
+            raise AssertionError("the cached label should have been used")
+
+    again = min_grasp_force(Refuses(800.0), SPEC, cache_dir=tmp_path)
+    assert again == first
+    other = min_grasp_force(AnalyticRig(800.0), SPEC, cache_dir=tmp_path, tol=0.05)
+    assert other.force_n != first.force_n or len(list(tmp_path.glob("*.json"))) == 2
+
+
+@pytest.mark.parametrize(
+    "cls, kwargs, field",
+    [
+        (TrialSettings, {"lift_height_m": 0.0}, "lift_height_m"),
+        (TrialSettings, {"hold_s": -1.0}, "hold_s"),
+        (TrialSettings, {"drop_fraction": 1.5}, "drop_fraction"),
+        (ProbeSettings, {"forces_n": (0.01,)}, "forces_n"),
+        (ProbeSettings, {"damping_rates_m_s": (0.01,)}, "damping_rates_m_s"),
+        (OracleSettings, {"growth": 1.0}, "growth"),
+        (OracleSettings, {"tol": 0.0}, "tol"),
+    ],
+)
+def test_settings_reject_bad_values(cls, kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        cls(**kwargs)
