@@ -121,6 +121,15 @@ def _x_extent(s: Sensors) -> np.ndarray:
     return s.bbox_max_m[:, 0] - s.bbox_min_m[:, 0]
 
 
+def _close_to_touch(backend: GraspBackend, rest: Sensors, rate_m_s: float) -> None:
+    """Close the open palms to the object's rest width (its bounding box, as a camera sees
+    it) at ``rate_m_s``: the squeeze then starts at contact, whatever the force controller's
+    own approach speed."""
+    width0 = _x_extent(rest)
+    backend.squeeze_gap(width0, rate_m_s)
+    backend.advance(max(float(np.max(rest.palm_gap_m - width0)), 0.0) / rate_m_s)
+
+
 def grasp_trial(
     backend: GraspBackend,
     spec: ObjectSpec,
@@ -147,6 +156,7 @@ def grasp_trial(
     rest = backend.reset(spec, lattice)
     width0 = _x_extent(rest)
     if control_mode == "force":
+        _close_to_touch(backend, rest, cfg.approach_rate_m_s)
         backend.squeeze_force(cmd, cfg.squeeze_ramp_s)
         approach_s = cfg.squeeze_ramp_s
     else:
@@ -206,6 +216,8 @@ class ProbeSettings:
     settle_s: float = 0.15
     """Hold at each force before the gap is read (averaged over the second half)."""
     samples: int = 4
+    approach_rate_m_s: float = 0.2
+    """Closing speed of the palm gap on the way to first touch."""
     damping_displacements_m: tuple[float, ...] = (0.001, 0.002, 0.003)
     """Known compressions held in the damping probe."""
     damping_rates_m_s: tuple[float, ...] = (0.01, 0.02, 0.03)
@@ -213,7 +225,7 @@ class ProbeSettings:
 
     def __post_init__(self) -> None:
         _validate(self, {"touch_force_n": _POS, "ramp_s": _NONNEG, "settle_s": _POS,
-                         "samples": (1, 1000, True, True)})
+                         "samples": (1, 1000, True, True), "approach_rate_m_s": _POS})
         if not self.forces_n or any(not f > self.touch_force_n for f in self.forces_n):
             raise ValueError(
                 f"ProbeSettings.forces_n={self.forces_n!r} must be non-empty and each above"
@@ -231,7 +243,7 @@ class ProbeSettings:
 
 @dataclass(frozen=True)
 class DeformabilityResult:
-    """The fit f = D·x through the origin, with the points it was fitted to (Fig. 5)."""
+    """The fit f = D·x (+ f_0, see :func:`fit_line`), with its points (Fig. 5)."""
 
     deformability_n_per_m: float
     r_squared: float
@@ -249,8 +261,27 @@ class DeformabilityResult:
     """The object's bounding-box extents (x, y, z) at rest, as a camera would give them."""
 
 
+def fit_line(x: np.ndarray, f: np.ndarray) -> tuple[float, float, float]:
+    """Least-squares line f = D·x + f_0: slope D, intercept f_0 and R².
+
+    The paper fits f = D·x; the intercept absorbs the error of the light-touch reference
+    (where exactly x = 0 lies), which would otherwise tilt D for curved surfaces whose
+    contact area grows with the squeeze. With fewer than two distinct x, D is infinite.
+    """
+    x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
+    xc = x - x.mean()
+    denom = float(np.dot(xc, xc))
+    if denom <= 0.0:
+        return math.inf, float(f.mean()), 0.0
+    slope = float(np.dot(xc, f - f.mean())) / denom
+    intercept = float(f.mean() - slope * x.mean())
+    ss_res = float(np.sum((f - slope * x - intercept) ** 2))
+    ss_tot = float(np.sum((f - f.mean()) ** 2))
+    return slope, intercept, (1.0 - ss_res / ss_tot) if ss_tot > 0 else 1.0
+
+
 def fit_through_origin(x: np.ndarray, f: np.ndarray) -> tuple[float, float]:
-    """Least-squares slope of f = D·x and its R² (1 - SS_res / SS_tot about the mean)."""
+    """Least-squares slope of f = mu·v through the origin and its R² (about the mean)."""
     x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
     denom = float(np.dot(x, x))
     if denom <= 0.0:
@@ -277,10 +308,12 @@ def measure_deformability(
     """The paper's deformability procedure, one result per batch copy.
 
     Light touch at ``touch_force_n`` fixes the reference gap; each known force in turn is
-    held and the gap read; D is the least-squares slope of (f - f_touch) against x.
+    held and the gap read; D is the least-squares slope of (f - f_touch) against x
+    (:func:`fit_line`).
     """
     cfg = settings or ProbeSettings()
     rest = backend.reset(spec, lattice)
+    _close_to_touch(backend, rest, cfg.approach_rate_m_s)
     touch = _hold_force(backend, cfg.touch_force_n, cfg)
     gap0 = np.mean([s.palm_gap_m for s in touch], axis=0)
     f0 = np.mean([s.squeeze_force_n for s in touch], axis=0)
@@ -293,7 +326,7 @@ def measure_deformability(
     known = np.asarray(cfg.forces_n) - cfg.touch_force_n
     results = []
     for i in range(backend.batch_size):
-        d, r2 = fit_through_origin(xs_arr[i], known)
+        d, _, r2 = fit_line(xs_arr[i], known)
         results.append(
             DeformabilityResult(
                 deformability_n_per_m=d,
@@ -334,7 +367,8 @@ def measure_damping(
     part alone; their difference is f_damped, fitted as mu·v.
     """
     cfg = settings or ProbeSettings()
-    backend.reset(spec, lattice)
+    rest = backend.reset(spec, lattice)
+    _close_to_touch(backend, rest, cfg.approach_rate_m_s)
     touch = _hold_force(backend, cfg.touch_force_n, cfg)
     gap0 = np.mean([s.palm_gap_m for s in touch], axis=0)
     f0 = np.mean([s.squeeze_force_n for s in touch], axis=0)
@@ -531,3 +565,52 @@ def _finish(cache: Path | None, result: OracleResult) -> OracleResult:
     if cache is not None:
         atomic_write_text(cache, json.dumps(result.to_dict(), indent=1, default=float))
     return result
+
+
+# -- friction (slip probe) ----------------------------------------------------------------
+@dataclass(frozen=True)
+class FrictionProbeSettings:
+    """A squeeze too light to lift anything with friction below ``max_friction``."""
+
+    max_friction: float = 2.0
+    """Largest coefficient the probe can tell: its force is W / (2 * this)."""
+    lift_height_m: float = 0.01
+    lift_duration_s: float = 0.2
+    ramp_s: float = 0.05
+    settle_s: float = 0.1
+    samples: int = 6
+    approach_rate_m_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        _validate(self, {"max_friction": _POS, "lift_height_m": _POS, "lift_duration_s": _POS,
+                         "ramp_s": _NONNEG, "settle_s": _POS, "samples": (2, 1000, True, True),
+                         "approach_rate_m_s": _POS})
+
+
+def measure_friction(
+    backend: GraspBackend,
+    spec: ObjectSpec,
+    settings: FrictionProbeSettings | None = None,
+    lattice: Lattice | None = None,
+) -> np.ndarray:
+    """Slip probe: mu ≈ (W - N_ground) / (2 F), one estimate per batch copy.
+
+    Squeeze with F = W / (2 mu_max), too little to lift, then raise the lift: the palms
+    slide up the object and kinetic friction 2 mu F unloads the scale. W is the scale's own
+    reading at rest, so the probe needs nothing a robot would not have.
+    """
+    cfg = settings or FrictionProbeSettings()
+    rest = backend.reset(spec, lattice)
+    weight = rest.ground_force_n
+    force = weight / (2.0 * cfg.max_friction)
+    _close_to_touch(backend, rest, cfg.approach_rate_m_s)
+    backend.squeeze_force(force, cfg.ramp_s)
+    backend.advance(cfg.ramp_s + cfg.settle_s)
+    start = backend.sensors().lift_z_m
+    backend.lift_to(start + cfg.lift_height_m, cfg.lift_duration_s)
+    # The middle of a minimum-jerk lift moves fastest: sliding there is well developed.
+    readings = _sample(backend, cfg.lift_duration_s, cfg.samples)
+    middle = readings[cfg.samples // 4 : cfg.samples - cfg.samples // 4]
+    ground = np.mean([s.ground_force_n for s in middle], axis=0)
+    mu = np.divide(weight - ground, 2.0 * force, out=np.zeros_like(weight), where=force > 0)
+    return np.clip(mu, 0.0, cfg.max_friction)

@@ -39,6 +39,7 @@ class AnalyticRig:
         self.held = np.ones(self._b, dtype=bool)
         self.obj_z = np.zeros(self._b)
         self.palm_force = np.zeros(self._b)
+        self.unload = np.zeros(self._b)
         return self.sensors()
 
     def open_palms(self, gap_m) -> None:
@@ -78,6 +79,9 @@ class AnalyticRig:
             grip = 2 * self.spec.friction * self.palm_force
             self.held &= ~(lifting & (grip < need))
             self.obj_z = np.where(self.held, z, 0.0)
+            # Palms sliding up an object left on the ground unload the scale by 2 mu F.
+            sliding = (~self.held) & (z_next > z)
+            self.unload = np.where(sliding, grip, 0.0)
             self._t = t
         return self.sensors()
 
@@ -97,7 +101,9 @@ class AnalyticRig:
             centroid_m=np.stack([0 * z_col(self), 0 * z_col(self), self.obj_z + ext[:, 2] / 2], 1),
             bbox_min_m=lo,
             bbox_max_m=lo + ext,
-            ground_force_n=np.where(self.obj_z > 0, 0.0, self.spec.mass_kg * GRAVITY_M_S2),
+            ground_force_n=np.where(
+                self.obj_z > 0, 0.0, np.maximum(self.spec.mass_kg * GRAVITY_M_S2 - self.unload, 0)
+            ),
         )
 
     def cache_key(self) -> str:

@@ -13,10 +13,12 @@ from envs.procedures import (
     OracleSettings,
     ProbeSettings,
     TrialSettings,
+    fit_line,
     fit_through_origin,
     grasp_trial,
     measure_damping,
     measure_deformability,
+    measure_friction,
     min_grasp_force,
 )
 from tests.analytic_rig import AnalyticRig
@@ -57,6 +59,15 @@ def test_damping_recovers_the_damper():
     assert res.damping_n_s_per_m == pytest.approx(3.0, rel=0.02)
     np.testing.assert_allclose(res.displacements_m, ProbeSettings().damping_displacements_m,
                                rtol=1e-6)
+
+
+def test_fit_line_slope_intercept_r_squared():
+    x = np.array([1.0, 2.0, 3.0, 4.0])
+    d, f0, r2 = fit_line(x, 3.0 * x + 0.5)
+    assert (d, f0, r2) == (pytest.approx(3.0), pytest.approx(0.5), pytest.approx(1.0))
+    d, f0, r2 = fit_line(x, np.array([1.0, 3.0, 2.0, 4.0]))
+    assert d == pytest.approx(0.8) and r2 == pytest.approx(0.64)
+    assert math.isinf(fit_line(np.ones(3), np.arange(3.0))[0])
 
 
 def test_fit_through_origin_r_squared():
@@ -148,3 +159,10 @@ def test_oracle_cache_round_trip(tmp_path):
 def test_settings_reject_bad_values(cls, kwargs, field):
     with pytest.raises(ValueError, match=field):
         cls(**kwargs)
+
+
+@pytest.mark.parametrize("friction", [0.3, 0.8, 1.5])
+def test_slip_probe_recovers_friction(friction):
+    spec = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, friction=friction)
+    (mu,) = measure_friction(AnalyticRig(800.0), spec)
+    assert mu == pytest.approx(friction, rel=1e-6)

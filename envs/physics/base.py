@@ -40,7 +40,10 @@ class Sensors:
     Attributes:
         time_s: simulated time since reset.
         palm_force_n: (B, 2) filtered normal force each palm presses on the object (>= 0).
-        palm_x_m: (B, 2) x of each palm's contact face (palm 0 at -x, palm 1 at +x).
+        palm_x_m: (B, 2) x of each palm's effective contact face (palm 0 at -x, palm 1 at
+            +x): where the object's outermost nodes sit when that palm just touches them. A
+            backend whose contact keeps a collision margin reports the face moved inward by
+            that margin, so the gap at first touch equals the object's x-extent.
         lift_z_m: (B,) height of the lift above its start (both palms ride on it).
         lowest_z_m: (B,) the object's lowest point above the ground.
         centroid_m: (B, 3) mean particle position.

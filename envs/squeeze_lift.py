@@ -1,0 +1,326 @@
+"""SoftGrasp/SqueezeLift-v0: squeeze a soft object between two flat palms and lift it."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from envs.objects import ObjectFamily, ObjectSpec
+from envs.physics import BACKENDS, GraspBackend, SimulationDiverged, make_backend
+from envs.procedures import (
+    CONTROL_MODES,
+    ProbeSettings,
+    TrialSettings,
+    grasp_trial,
+    measure_damping,
+    measure_deformability,
+    measure_friction,
+)
+
+# Finite observation bounds: far beyond any object the shipped families draw.
+_WEIGHT_MAX_N = 100.0
+_D_MAX_N_PER_M = 1e6
+_DAMPING_MAX_N_S_PER_M = 1e3
+_EXTENT_MAX_M = 1.0
+_DISPLACEMENT_MAX_M = 0.1
+_FRICTION_MAX = 2.0
+
+
+class SqueezeLiftEnv(gym.Env):
+    """
+    ## Description
+    One grasp per episode, the run-time phase II of *Recursive Learning for Deformable
+    Object Manipulation*. ``reset`` draws a soft object, places it on the ground between two
+    open flat palms and runs the probe a robot would: the scale gives the weight, the
+    bounding box the dimensions, pressing with known forces the deformability D (fit
+    f = D·x) and reaching known displacements at known rates the damping. ``step`` takes a
+    grasp command, squeezes, lifts the object by h, holds it, and pays for a lift that holds
+    with as little force as possible. The episode then ends.
+
+    ## Action Space
+    ``Box(-1, 1, (1,), float32)``, mapped linearly to the physical command; finite values
+    outside [-1, 1] are clipped.
+
+    | Num | Action | Min | Max | Unit |
+    |-----|--------|-----|-----|------|
+    | 0 | squeeze command: force mode → [0, ``max_force_n``]; displacement mode → palm travel [0, ``max_travel_m``] | -1 | 1 | N or m |
+
+    ## Observation Space
+    ``Box(low, high, (n,), float32)`` with finite bounds, n = 7 + len(probe_forces_n)
+    (+1 with ``observe_friction``); the default probe has 4 forces, so n = 11.
+
+    | Num | Observation | Min | Max | Unit |
+    |-----|-------------|-----|-----|------|
+    | 0 | weight from the scale, object at rest | 0 | 100 | N |
+    | 1 | deformability D, least-squares slope of force over compression | 0 | 1e6 | N/m |
+    | 2 | damping, slope of the damped force over the closing speed | 0 | 1e3 | N·s/m |
+    | 3 | object extent along x (squeeze axis) | 0 | 1 | m |
+    | 4 | object extent along y | 0 | 1 | m |
+    | 5 | object extent along z (lift axis) | 0 | 1 | m |
+    | 6 … 5+P | palm force sensed at each of the P probe forces | 0 | 100 | N |
+    | 6+P | compression at the largest probe force | 0 | 0.1 | m |
+    | 7+P | friction estimate from the slip probe (only with ``observe_friction``) | 0 | 2 | – |
+
+    ## Rewards
+    | Term | When | Value |
+    |------|------|-------|
+    | ``reward_success`` | the lift holds | ``success_reward`` (default 1.0) |
+    | ``reward_force`` | the lift holds | −``force_cost`` · steady force / ``max_force_n`` (default cost 0.5) |
+    | ``reward_failure`` | slipped, dropped or crushed | ``failure_penalty`` (default −1.0) |
+
+    The terms are in ``info`` and sum to the reward.
+
+    ## Starting State
+    An object drawn from ``object_family`` with ``self.np_random`` (or ``options["object"]``),
+    at rest on the ground, centred between the open palms, lift at 0. With
+    ``sensor_noise`` > 0 every observation entry is multiplied by (1 + N(0, sensor_noise)),
+    drawn from ``self.np_random``.
+
+    ## Episode End
+    ``terminated`` is True after the one grasp; ``truncated`` is always False (registered
+    with ``max_episode_steps=1``). If the simulation diverges the grasp counts as crushed
+    and ``info["error"]`` holds the message.
+
+    ## Info (after ``step``)
+    | Key | Meaning |
+    |-----|---------|
+    | ``outcome`` | "success", "slipped", "dropped" or "crushed" |
+    | ``command`` | the command applied, N (force mode) or m (displacement mode) |
+    | ``steady_force_n`` | mean palm force before lifting, N |
+    | ``palm_travel_m`` | each palm's travel from touch, m |
+    | ``lift_height_m`` | how far the object rose, m |
+    | ``max_strain`` | largest squeeze strain of the object |
+    | ``reward_success`` | reward term, see Rewards |
+    | ``reward_force`` | reward term, see Rewards |
+    | ``reward_failure`` | reward term, see Rewards |
+    | ``object`` | the true ``ObjectSpec`` as a dict — for analysis only, never observed |
+
+    ``reset`` returns ``info`` with ``object`` and ``probe`` (D's fit R² and points).
+
+    ## Arguments
+    | Parameter | Type | Default | Description |
+    |-----------|------|---------|-------------|
+    | ``backend`` | str | "bullet" | "bullet" (PyBullet soft body) or "particles" (the paper's particle system) |
+    | ``control_mode`` | str | "force" | "force" or "displacement" |
+    | ``object_family`` | str, path, ObjectFamily or list of ObjectSpec | "train" | a YAML name in ``configs/objects/``, a path, a family or specs to draw from |
+    | ``max_force_n`` | float | 10.0 | force at action +1, N |
+    | ``max_travel_m`` | float | 0.006 | palm travel at action +1 (displacement mode), m |
+    | ``success_reward`` | float | 1.0 | paid when the lift holds |
+    | ``force_cost`` | float | 0.5 | weight of the force term |
+    | ``failure_penalty`` | float | -1.0 | paid on slip, drop or crush |
+    | ``probe_forces_n`` | tuple of float | (0.5, 1.0, 1.5, 2.0) | known forces of the deformability probe, N |
+    | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
+    | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
+    | ``render_mode`` | str or None | None | "rgb_array" or "human" (PyBullet GUI) |
+    | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
+
+    Each is readable afterwards as an attribute of the same name.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+
+    def __init__(
+        self,
+        backend: str = "bullet",
+        control_mode: str = "force",
+        object_family: str | ObjectFamily | Sequence[ObjectSpec] = "train",
+        max_force_n: float = 10.0,
+        max_travel_m: float = 0.006,
+        success_reward: float = 1.0,
+        force_cost: float = 0.5,
+        failure_penalty: float = -1.0,
+        probe_forces_n: Sequence[float] = ProbeSettings().forces_n,
+        sensor_noise: float = 0.0,
+        observe_friction: bool = False,
+        render_mode: str | None = None,
+        backend_kwargs: dict[str, Any] | None = None,
+        trial_settings: TrialSettings | None = None,
+    ) -> None:
+        self._init_kwargs = dict(locals())
+        self._init_kwargs.pop("self")
+        self._init_kwargs.pop("__class__", None)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend={backend!r} is unknown; allowed: {BACKENDS}")
+        if control_mode not in CONTROL_MODES:
+            raise ValueError(f"control_mode={control_mode!r} is unknown; allowed: {CONTROL_MODES}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r} is unknown; allowed: {self.metadata['render_modes']}"
+            )
+        if render_mode == "human" and backend != "bullet":
+            raise ValueError("render_mode='human' opens PyBullet's GUI: use backend='bullet'")
+        for name, value in (("max_force_n", max_force_n), ("max_travel_m", max_travel_m)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}={value!r} must be positive and finite")
+        if not (math.isfinite(sensor_noise) and 0 <= sensor_noise < 1):
+            raise ValueError(f"sensor_noise={sensor_noise!r} is outside the range [0, 1)")
+        self.backend = backend
+        self.control_mode = control_mode
+        self.object_family = object_family
+        self.max_force_n = float(max_force_n)
+        self.max_travel_m = float(max_travel_m)
+        self.success_reward = float(success_reward)
+        self.force_cost = float(force_cost)
+        self.failure_penalty = float(failure_penalty)
+        self.probe_forces_n = tuple(float(f) for f in probe_forces_n)
+        self.sensor_noise = float(sensor_noise)
+        self.observe_friction = bool(observe_friction)
+        self.render_mode = render_mode
+        self.backend_kwargs = dict(backend_kwargs or {})
+        self.trial_settings = trial_settings or TrialSettings()
+        self._probe = ProbeSettings(forces_n=self.probe_forces_n)
+        self._sampler = _make_sampler(object_family)
+        p = len(self.probe_forces_n)
+        high = [_WEIGHT_MAX_N, _D_MAX_N_PER_M, _DAMPING_MAX_N_S_PER_M, *[_EXTENT_MAX_M] * 3,
+                *[_WEIGHT_MAX_N] * p, _DISPLACEMENT_MAX_M]
+        if self.observe_friction:
+            high.append(_FRICTION_MAX)
+        self.observation_space = spaces.Box(0.0, np.array(high, dtype=np.float32),
+                                            dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self._rig: GraspBackend | None = None
+        self._spec: ObjectSpec | None = None
+        self._ready = False
+
+    # -- gymnasium API ----------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        spec = options.get("object")
+        if spec is None:
+            spec = self._sampler(self.np_random)
+        elif not isinstance(spec, ObjectSpec):
+            raise ValueError(f"options['object'] must be an ObjectSpec, got {type(spec).__name__}")
+        self._spec = spec
+        rig = self._backend()
+        try:
+            (probe,) = measure_deformability(rig, spec, self._probe)
+            (damping,) = measure_damping(rig, spec, self._probe)
+            friction = measure_friction(rig, spec)[0] if self.observe_friction else None
+        except SimulationDiverged as exc:
+            raise RuntimeError(f"the probe of {spec} diverged: {exc}") from exc
+        obs = [probe.weight_n, probe.deformability_n_per_m, damping.damping_n_s_per_m,
+               *probe.extent_m, *probe.sensed_forces_n, probe.displacements_m[-1]]
+        if friction is not None:
+            obs.append(friction)
+        obs_arr = np.asarray(obs, dtype=np.float64)
+        if self.sensor_noise > 0:
+            obs_arr = obs_arr * (1.0 + self.np_random.normal(0.0, self.sensor_noise, obs_arr.shape))
+        if not np.all(np.isfinite(obs_arr)):
+            raise RuntimeError(f"the probe of {spec} gave a non-finite observation {obs_arr}")
+        self._obs = np.clip(obs_arr, self.observation_space.low,
+                            self.observation_space.high).astype(np.float32)
+        self._ready = True
+        info = {
+            "object": spec.to_dict(),
+            "probe": {
+                "deformability_r_squared": probe.r_squared,
+                "forces_n": probe.forces_n.tolist(),
+                "displacements_m": probe.displacements_m.tolist(),
+                "damping_r_squared": damping.r_squared,
+            },
+        }
+        return self._obs.copy(), info
+
+    def step(self, action):
+        if not self._ready:
+            raise RuntimeError("step() was called before reset() (or after the episode ended):"
+                               " call env.reset() first")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (1,):
+            a = a.reshape(-1) if a.size == 1 else a
+            if a.shape != (1,):
+                raise ValueError(f"action must have shape (1,), got {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action={action!r} is not finite")
+        level = (float(np.clip(a[0], -1.0, 1.0)) + 1.0) / 2.0
+        top = self.max_force_n if self.control_mode == "force" else self.max_travel_m
+        command = level * top
+        info: dict[str, Any] = {}
+        try:
+            (res,) = grasp_trial(self._backend(), self._spec, command, self.control_mode,
+                                 self.trial_settings)
+            outcome, steady = res.outcome, res.steady_force_n
+            info.update(palm_travel_m=res.palm_travel_m, lift_height_m=res.lift_height_m,
+                        max_strain=res.max_strain)
+        except SimulationDiverged as exc:
+            outcome, steady = "crushed", self.max_force_n
+            info.update(palm_travel_m=0.0, lift_height_m=0.0, max_strain=math.inf,
+                        error=str(exc))
+        reward, terms = self._reward(outcome, steady)
+        info.update(outcome=outcome, command=command, steady_force_n=steady,
+                    object=self._spec.to_dict(), **terms)
+        self._ready = False
+        return self._obs.copy(), reward, True, False, info
+
+    def _reward(self, outcome: str, steady_force_n: float) -> tuple[float, dict[str, float]]:
+        success = outcome == "success"
+        terms = {
+            "reward_success": self.success_reward if success else 0.0,
+            "reward_force": -self.force_cost * steady_force_n / self.max_force_n if success
+            else 0.0,
+            "reward_failure": 0.0 if success else self.failure_penalty,
+        }
+        return float(sum(terms.values())), terms
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        rig = self._backend()
+        if self._spec is None:
+            raise RuntimeError("render() needs an object: call env.reset() first")
+        draw = getattr(rig, "render_rgb", None)
+        if draw is not None:
+            return draw()
+        from envs.render import render_side_view
+
+        return render_side_view(rig.positions_m()[0], rig.sensors())
+
+    def close(self) -> None:
+        if self._rig is not None:
+            self._rig.close()
+            self._rig = None
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _backend(self) -> GraspBackend:
+        if self._rig is None:
+            kwargs = dict(self.backend_kwargs)
+            if self.render_mode == "human":
+                kwargs["gui"] = True
+            self._rig = make_backend(self.backend, **kwargs)
+        return self._rig
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The physics client cannot be pickled; rebuild it on first use after loading.
+        return {"kwargs": self._init_kwargs, "rng": self.np_random.bit_generator.state
+                if self._np_random is not None else None,
+                "spec": self._spec, "obs": getattr(self, "_obs", None), "ready": self._ready}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])
+        if state["rng"] is not None:
+            self.np_random = np.random.Generator(np.random.PCG64())
+            self.np_random.bit_generator.state = state["rng"]
+        self._spec, self._ready = state["spec"], state["ready"]
+        if state["obs"] is not None:
+            self._obs = state["obs"]
+
+
+def _make_sampler(family: str | ObjectFamily | Sequence[ObjectSpec]):
+    if isinstance(family, ObjectFamily):
+        return family.sample
+    if isinstance(family, str) or hasattr(family, "__fspath__"):
+        return ObjectFamily.load(family).sample
+    specs = list(family)
+    if not specs or not all(isinstance(s, ObjectSpec) for s in specs):
+        raise ValueError("object_family must be a family name, a path, an ObjectFamily or a"
+                         f" non-empty list of ObjectSpec; got {family!r}")
+    return lambda rng: specs[int(rng.integers(len(specs)))]
