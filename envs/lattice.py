@@ -7,8 +7,9 @@ join lattice neighbours, each with its rest length, and form the Kelvin network 
 How alpha is chosen when it is not given (the paper derives it from density):
 one particle of nominal mass m_p per lattice cell, so alpha = (m_p / rho)^(1/3) with
 rho = mass / volume. alpha is then clamped: at most ``size / (min_layers - 1)`` along the
-smallest extent (so the squeeze axis always has inner particles), and raised until the
-particle count fits ``max_particles`` (the node budget of the physics backends).
+smallest extent and shrunk by 10% steps until the lattice keeps ``min_layers`` distinct
+coordinates along every axis (curved shapes lose outer layers to the inside test), then
+raised until the particle count fits ``max_particles`` (the node budget of the backends).
 
 For a box of sides X, Y, Z that are multiples of alpha the count equals the paper's formula
 V/alpha^3 + sum A/alpha^2 + sum d/alpha + 1 = (X/alpha + 1)(Y/alpha + 1)(Z/alpha + 1).
@@ -29,13 +30,14 @@ from envs.objects import ObjectSpec
 
 DEFAULT_PARTICLE_MASS_KG = 0.005
 DEFAULT_MAX_PARTICLES = 2000
-DEFAULT_MIN_LAYERS = 3
+DEFAULT_MIN_LAYERS = 4
 # Explicit integration of a mass-spring network is only trusted well below the period
 # T0 = sqrt(m/k) (the paper's dt << T0); design.md fixes dt <= T0/10.
 EXPLICIT_DT_FRACTION = 0.1
 # Lattice points on the surface count as inside: the tolerance absorbs rounding only.
 _BOUNDARY_TOL = 1e-7
 _BUDGET_GROWTH = 1.01
+_LAYER_SHRINK = 0.9
 
 SPRING_SETS = ("structural", "shear", "body_diagonal", "bending")
 _OFFSETS: dict[str, tuple[tuple[int, int, int], ...]] = {
@@ -228,6 +230,11 @@ def _grid_points(spec: ObjectSpec, alpha_m: float) -> tuple[np.ndarray, np.ndarr
     return pts[inside], idx[inside]
 
 
+def _layers(idx: np.ndarray) -> int:
+    """Fewest distinct lattice coordinates along any axis."""
+    return min(len(np.unique(idx[:, a])) for a in range(3)) if len(idx) else 0
+
+
 def _density_alpha(spec: ObjectSpec, particle_mass_kg: float, min_layers: int) -> float:
     alpha = (particle_mass_kg / spec.density_kg_per_m3()) ** (1.0 / 3.0)
     return min(alpha, min(spec.size_m) / (min_layers - 1))
@@ -264,9 +271,20 @@ def discretize(
             raise ValueError(f"particle_mass_kg={check!r} must be positive and finite")
         alpha_m = _density_alpha(spec, particle_mass_kg, min_layers)
         pts, idx = _grid_points(spec, alpha_m)
+        # Curved shapes can lose their outer layers to the inside test: refine until every
+        # axis keeps min_layers (the squeeze axis needs particles between its two faces).
+        while _layers(idx) < min_layers and len(pts) <= max_particles:
+            alpha_m *= _LAYER_SHRINK
+            pts, idx = _grid_points(spec, alpha_m)
         while len(pts) > max_particles:
             alpha_m *= max((len(pts) / max_particles) ** (1.0 / 3.0), _BUDGET_GROWTH)
             pts, idx = _grid_points(spec, alpha_m)
+        if _layers(idx) < min_layers:
+            raise ValueError(
+                f"a {spec.shape} of size {spec.size_m} needs more than max_particles="
+                f"{max_particles} particles for {min_layers} layers along every axis; raise"
+                " max_particles or lower min_layers"
+            )
     if len(pts) < 2:
         raise ValueError(
             f"alpha_m={alpha_m:g} leaves {len(pts)} particle(s) inside a {spec.shape} of size"

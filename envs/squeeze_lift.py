@@ -118,8 +118,10 @@ class SqueezeLiftEnv(gym.Env):
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
     | ``render_mode`` | str or None | None | "rgb_array" or "human" (PyBullet GUI) |
     | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
+    | ``trial_settings`` | TrialSettings or None | None | lift height, timing and tolerances of the grasp trial |
 
-    Each is readable afterwards as an attribute of the same name.
+    Each is readable afterwards as an attribute of the same name; ``observation_names``
+    names the observation's entries in order.
 
     ## Version History
     * v0: initial version.
@@ -179,6 +181,11 @@ class SqueezeLiftEnv(gym.Env):
         self._probe = ProbeSettings(forces_n=self.probe_forces_n)
         self._sampler = _make_sampler(object_family)
         p = len(self.probe_forces_n)
+        self.observation_names: tuple[str, ...] = (
+            "weight_n", "deformability_n_per_m", "damping_n_s_per_m",
+            "extent_x_m", "extent_y_m", "extent_z_m",
+            *[f"probe_force_{i}_n" for i in range(p)], "probe_compression_m",
+        ) + (("friction",) if self.observe_friction else ())
         high = [_WEIGHT_MAX_N, _D_MAX_N_PER_M, _DAMPING_MAX_N_S_PER_M, *[_EXTENT_MAX_M] * 3,
                 *[_WEIGHT_MAX_N] * p, _DISPLACEMENT_MAX_M]
         if self.observe_friction:

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from envs.lattice import SPRING_SETS, discretize
+from envs.lattice import DEFAULT_MIN_LAYERS, SPRING_SETS, discretize
 from envs.objects import OBJECTS_DIR, ObjectSpec
 
 
@@ -115,13 +115,18 @@ def test_palm_facing_flags_on_a_box():
 def test_alpha_from_density_and_the_node_budget():
     s = make("box", (0.06, 0.06, 0.06), mass_kg=0.2)
     rho = 0.2 / 0.06**3
-    lat = discretize(s, particle_mass_kg=0.01)
-    assert lat.alpha_m == pytest.approx((0.01 / rho) ** (1 / 3), rel=1e-12)
+    lat = discretize(s, particle_mass_kg=0.002)
+    assert lat.alpha_m == pytest.approx((0.002 / rho) ** (1 / 3), rel=1e-12)
     assert lat.particle_mass_kg * lat.num_particles == pytest.approx(0.2, rel=1e-12)
     heavy = make("box", (0.08, 0.08, 0.08), mass_kg=5.0)
     assert discretize(heavy, max_particles=200).num_particles <= 200
-    thin = make("box", (0.08, 0.08, 0.01), mass_kg=0.01)
-    assert len(np.unique(discretize(thin, particle_mass_kg=0.01).points[:, 2])) >= 3
+    thin = make("box", (0.06, 0.06, 0.015), mass_kg=0.01)
+    assert len(np.unique(discretize(thin, particle_mass_kg=0.01).points[:, 2])) >= 4
+    ball = make("ellipsoid", (0.046, 0.073, 0.067), mass_kg=0.062)  # lost its x layers once
+    grid = discretize(ball).grid_index
+    assert min(len(np.unique(grid[:, a])) for a in range(3)) >= DEFAULT_MIN_LAYERS
+    with pytest.raises(ValueError, match="layers along every axis"):
+        discretize(make("box", (0.08, 0.08, 0.01), mass_kg=0.01), particle_mass_kg=0.01)
 
 
 def test_period_and_stable_step():

@@ -1,0 +1,189 @@
+"""The evaluation report: plots (matplotlib, PNG), report.md and the terminal summary."""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.evaluation import METHODS
+from agents.oracle_labels import OracleLabel
+from envs.lattice import discretize
+from envs.objects import ObjectSpec
+from envs.procedures import GraspOutcome, ProbeSettings, atomic_write_text
+
+# A "fine quasi-static" PyBullet probe: long holds, many readings, so the palms settle.
+_FINE_SETTLE_S = 0.6
+_FINE_SAMPLES = 12
+_FIG5_OBJECTS = 4
+
+
+def ground_truth_deformability(spec: ObjectSpec, env_kwargs: dict[str, Any]) -> float:
+    """D the probe should have measured: the particle lattice's exact static stiffness, or
+    for PyBullet a fine quasi-static probe (there is no exact solve of Bullet's model)."""
+    if env_kwargs.get("backend", "particles") == "particles":
+        from envs.physics.stiffness import static_stiffness_n_per_m
+
+        return float(static_stiffness_n_per_m(discretize(spec)))
+    from envs.physics import make_backend
+    from envs.procedures import measure_deformability
+
+    probe = ProbeSettings(forces_n=tuple(env_kwargs.get("probe_forces_n",
+                                                        ProbeSettings().forces_n)),
+                          settle_s=_FINE_SETTLE_S, samples=_FINE_SAMPLES)
+    rig = make_backend("bullet")
+    try:
+        return float(measure_deformability(rig, spec, probe)[0].deformability_n_per_m)
+    finally:
+        rig.close()
+
+
+def _save(fig, path: Path) -> str:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    tmp = path.with_suffix(".png.tmp")
+    tmp.write_bytes(buf.getvalue())
+    tmp.replace(path)
+    return path.name
+
+
+def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabel],
+                 d_true: Sequence[float], commands: dict[str, list[float]],
+                 oracle: Sequence[float], outcomes: dict[str, list[GraspOutcome]]) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plots = {}
+    # The paper's Fig. 5: force against displacement with the fitted D, soft to stiff.
+    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 3.8))
+    order = np.argsort([lab.observation[1] for lab in labels])
+    picks = order[np.linspace(0, len(order) - 1, min(_FIG5_OBJECTS, len(order))).astype(int)]
+    for i in picks:
+        lab = labels[i]
+        if not lab.probe:
+            continue
+        x = 1e3 * np.asarray(lab.probe["displacements_m"])
+        f = np.asarray(lab.probe["forces_n"])
+        d = float(lab.observation[1])
+        (line,) = ax.plot(x, f, "o", label=f"D = {d:.0f} N/m ({lab.spec.shape})")
+        xs = np.linspace(0, x.max(), 20)
+        ax.plot(xs, f.mean() + d * (xs - x.mean()) / 1e3, "-", color=line.get_color())
+    ax.set(xlabel="displacement x (mm)", ylabel="force f (N)", title="f = D·x (Fig. 5)")
+    ax.legend(fontsize=7)
+    meas = np.array([lab.observation[1] for lab in labels])
+    err = 100 * (meas / np.asarray(d_true) - 1)
+    ax_err.plot(d_true, err, "o", ms=4)
+    ax_err.axhline(0, color="k", lw=0.8)
+    ax_err.set(xscale="log", xlabel="true D (N/m)", ylabel="D error (%)",
+               title="deformability error")
+    plots["deformability"] = _save(fig, out / "deformability.png")
+
+    # Command against F* per method.
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    for m in METHODS:
+        if m in commands:
+            ax.plot(oracle, commands[m], "o", ms=3, label=m)
+    lim = [min(oracle) * 0.8, max(max(v) for v in commands.values()) * 1.1]
+    ax.plot(lim, lim, "k-", lw=0.8, label="F = F*")
+    ax.set(xscale="log", yscale="log", xlabel="oracle F* (N)", ylabel="command (N)",
+           title="command against F*")
+    ax.legend(fontsize=7)
+    plots["commands"] = _save(fig, out / "commands.png")
+
+    # Success and excess per method.
+    methods = results["methods"]
+    names = [m for m in METHODS if m in methods]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    rate = [100 * methods[m]["success_rate"] for m in names]
+    ci = np.array([[100 * (methods[m]["success_rate"] - methods[m]["success_ci95"][0]),
+                    100 * (methods[m]["success_ci95"][1] - methods[m]["success_rate"])]
+                   for m in names]).T
+    a1.bar(names, rate, yerr=ci, capsize=3)
+    a1.set(ylabel="success (%)", ylim=(0, 105), title="success rate, 95% interval")
+    med = [100 * (methods[m]["median_excess_force"] or 0) for m in names]
+    p90 = [100 * (methods[m]["p90_excess_force"] or 0) for m in names]
+    xs = np.arange(len(names))
+    a2.bar(xs - 0.2, med, 0.4, label="median")
+    a2.bar(xs + 0.2, p90, 0.4, label="90th percentile")
+    a2.set_xticks(xs, names)
+    a2.set(ylabel="excess force F/F* - 1 (%)", title="excess force over successes")
+    a2.legend(fontsize=8)
+    for a in (a1, a2):
+        a.tick_params(axis="x", rotation=35, labelsize=7)
+    plots["methods"] = _save(fig, out / "methods.png")
+
+    # The recursive refinement curve.
+    curve = results["refinement_curve"]
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    rounds = [c["round"] for c in curve]
+    ax.plot(rounds, [100 * c["success_rate"] for c in curve], "o-", label="success (%)")
+    ax.plot(rounds, [100 * (c["median_excess_force"] or 0) for c in curve], "s--",
+            label="median excess (%)")
+    ax.set(xlabel="refinement round on the test stream", title="recursive refinement")
+    ax.legend(fontsize=8)
+    plots["refinement"] = _save(fig, out / "refinement.png")
+
+    md = ["# softgrasp evaluation", "",
+          f"Run `{results['run']}` on {results['n_objects']} test objects from"
+          f" `{results['objects']}` ({results['backend']} backend).", "",
+          _markdown_table(results), "",
+          f"Probe: median |D error| {100 * results['probe']['median_abs_d_error']:.1f}%,"
+          f" 90th percentile {100 * results['probe']['p90_abs_d_error']:.1f}%."
+          f" Queries outside the table's hull: {100 * results['outside_table_hull_rate']:.0f}%.",
+          "", "## Deformability (the paper's Fig. 5) and its error", "",
+          f"![deformability]({plots['deformability']})", "",
+          "## Command against the oracle", "", f"![commands]({plots['commands']})", "",
+          "## Success and excess force", "", f"![methods]({plots['methods']})", "",
+          "## Recursive refinement", "", f"![refinement]({plots['refinement']})", ""]
+    path = out / "report.md"
+    atomic_write_text(path, "\n".join(md))
+    return path
+
+
+def _pct(v: float | None) -> str:
+    return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:.1f}%"
+
+
+def _markdown_table(results: dict[str, Any]) -> str:
+    rows = ["| method | success | 95% interval | median excess | p90 excess | slip | drop |"
+            " crush | decision |", "|---|---|---|---|---|---|---|---|---|"]
+    for m in METHODS:
+        r = results["methods"].get(m)
+        if r is None:
+            continue
+        lo, hi = r["success_ci95"]
+        rows.append(f"| {m} | {_pct(r['success_rate'])} | {_pct(lo)}–{_pct(hi)} |"
+                    f" {_pct(r['median_excess_force'])} | {_pct(r['p90_excess_force'])} |"
+                    f" {_pct(r['slip_rate'])} | {_pct(r['drop_rate'])} |"
+                    f" {_pct(r['crush_rate'])} | {1e3 * r['decision_time_s']:.2f} ms |")
+    return "\n".join(rows)
+
+
+def print_summary(results: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"{results['n_objects']} test objects from {results['objects']}")
+    for col in ("method", "success", "95% CI", "median excess", "p90 excess", "slip", "drop",
+                "crush", "decision ms"):
+        t.add_column(col, justify="right" if col != "method" else "left")
+    for m in METHODS:
+        r = results["methods"].get(m)
+        if r is None:
+            continue
+        lo, hi = r["success_ci95"]
+        t.add_row(m, _pct(r["success_rate"]), f"{_pct(lo)}–{_pct(hi)}",
+                  _pct(r["median_excess_force"]), _pct(r["p90_excess_force"]),
+                  _pct(r["slip_rate"]), _pct(r["drop_rate"]), _pct(r["crush_rate"]),
+                  f"{1e3 * r['decision_time_s']:.2f}")
+    Console(width=max(Console().width, 120)).print(t)

@@ -1,0 +1,25 @@
+# The quick experiment: train + evaluate in a few minutes on 2 cores (README's demo).
+seed: 0
+n_train_objects: 40
+env:
+  backend: particles
+  control_mode: force
+  object_family: train
+  max_force_n: 10.0
+  sensor_noise: 0.0
+  observe_friction: false
+oracle:
+  batch_size: 8
+  settings: {start_fraction: 0.6, growth: 1.3, max_force_n: 30.0, tol: 0.02}
+table:
+  mode: interpolate
+  neighbours: 4
+  safety_margin: 0.05
+sb3:
+  algorithm: td3
+  total_timesteps: 300
+  n_envs: 2
+evaluate:
+  objects: unseen
+  n_objects: 30
+  refine_rounds: 3

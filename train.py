@@ -1,0 +1,227 @@
+"""Train the learners of the minimum grasp force: the paper's learning table and an SB3 agent.
+
+    python train.py --config configs/quick.yaml --out runs/quick [--agents table,sb3]
+                    [--workers N] [--set key=value ...] [--resume]
+
+Read top to bottom: settings → seeding → training objects → oracle labels (the paper's
+phase I: probe, then iterative lifting) → learning table → SB3 agent → learning curves.
+Ctrl-C writes a checkpoint; ``--resume`` continues from it. Every file is written
+atomically, so an interrupted run never leaves a half-written one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from agents.config import TrainConfig, load_config, to_dict
+from agents.learning_table import LearningTable
+from agents.oracle_labels import OracleLabel, feasible, label_objects
+from envs.objects import ObjectFamily
+from envs.procedures import atomic_write_text
+from envs.squeeze_lift import SqueezeLiftEnv
+
+AGENTS = ("table", "sb3")
+# Share of the labels held out to draw the table's learning curve (never used to build it).
+CURVE_HOLDOUT = 0.25
+CURVE_POINTS = 6
+LOG = logging.getLogger("softgrasp.train")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--config", type=Path, default=Path("configs/quick.yaml"))
+    p.add_argument("--out", type=Path, required=True, help="run directory")
+    p.add_argument("--agents", default="table,sb3", help="comma-separated: table, sb3")
+    p.add_argument("--workers", type=int, default=2, help="processes for oracle labels")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. --set sb3.total_timesteps=500")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    p.add_argument("--cache-dir", type=Path, default=None,
+                   help="oracle label cache (default: <out>/../oracle_cache)")
+    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    return p.parse_args(argv)
+
+
+def write_json(path: Path, data: object) -> None:
+    atomic_write_text(path, json.dumps(data, indent=1, default=float))
+
+
+def table_learning_curve(labels: list[OracleLabel], names: tuple[str, ...],
+                         cfg: TrainConfig) -> list[dict[str, float]]:
+    """Median excess F/F* - 1 and success (F >= F*) on held-out labels, by table size."""
+    good = feasible(labels)
+    n_hold = max(1, int(round(CURVE_HOLDOUT * len(good))))
+    if len(good) - n_hold < 2:
+        return []
+    held, pool = good[:n_hold], good[n_hold:]
+    sizes = sorted({int(round(x)) for x in np.geomspace(2, len(pool), CURVE_POINTS)})
+    rows = []
+    for n in sizes:
+        table = LearningTable.build(pool[:n], names, cfg.table)
+        ratio = np.array([table.retrieve(h.observation).force_n / h.force_n for h in held])
+        rows.append({"labels": n, "median_excess_force": float(np.median(ratio - 1.0)),
+                     "success_rate": float(np.mean(ratio >= 1.0))})
+    return rows
+
+
+def plot_curves(run: Path, table_rows: list[dict], sb3_csv: Path | None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    if table_rows:
+        n = [r["labels"] for r in table_rows]
+        axes[0].plot(n, [100 * r["median_excess_force"] for r in table_rows], "o-",
+                     label="median excess force (%)")
+        axes[0].plot(n, [100 * r["success_rate"] for r in table_rows], "s--",
+                     label="held-out F >= F* (%)")
+        axes[0].set_xscale("log")
+    axes[0].set(title="learning table", xlabel="oracle labels in the table")
+    axes[0].legend(fontsize=8)
+    if sb3_csv is not None and sb3_csv.is_file():
+        with sb3_csv.open() as fh:
+            rows = list(csv.DictReader(fh))
+        if rows:
+            keys = [k for k in rows[0] if k != "timesteps"]
+            t = [float(r["timesteps"]) for r in rows]
+            for k in keys:
+                try:
+                    axes[1].plot(t, [float(r[k]) for r in rows], label=k)
+                except ValueError:
+                    continue
+    axes[1].set(title="SB3 agent", xlabel="environment trials")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    out = run / "learning_curve.png"
+    tmp = out.with_suffix(".png.tmp")
+    tmp.write_bytes(buf.getvalue())
+    tmp.replace(out)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    agents = tuple(a.strip() for a in args.agents.split(",") if a.strip())
+    bad = [a for a in agents if a not in AGENTS]
+    if bad or not agents:
+        raise SystemExit(f"--agents {args.agents!r}: choose from {AGENTS}")
+    run: Path = args.out
+    state_path = run / "state.json"
+    if run.exists() and any(run.iterdir()) and not args.resume:
+        raise SystemExit(f"{run} already holds a run: pass --resume to continue it, or a new"
+                         " --out")
+    state = json.loads(state_path.read_text()) if args.resume and state_path.is_file() else {}
+
+    # -- settings, resolved and recorded ---------------------------------------------------------
+    if args.resume and (run / "config.yaml").is_file():
+        cfg = load_config(run / "config.yaml", args.overrides)
+    else:
+        cfg = load_config(args.config, args.overrides)
+    run.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(run / "config.yaml", yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    LOG.info("run %s, config %s, seed %d", run, args.config, cfg.seed)
+    env_kwargs = cfg.env_kwargs()
+    names = SqueezeLiftEnv(**env_kwargs).observation_names
+    cache_dir = args.cache_dir or run.parent / "oracle_cache"
+    t0 = time.perf_counter()
+    try:
+        # -- training objects and their oracle labels (phase I a-c) ------------------------------
+        family = ObjectFamily.load(cfg.env.object_family)
+        rng = np.random.default_rng(cfg.seed)
+        specs = [family.sample(rng) for _ in range(cfg.n_train_objects)]
+        labels = label_objects(specs, env_kwargs, workers=args.workers,
+                               oracle_batch_size=cfg.oracle.batch_size,
+                               oracle=cfg.oracle.settings, cache_dir=cache_dir,
+                               progress=not args.no_progress, desc="oracle labels (phase I)")
+        write_json(run / "labels.json", [lab.to_dict() for lab in labels])
+        n_ok = len(feasible(labels))
+        LOG.info("labelled %d objects (%d feasible) in %.1f s", len(labels), n_ok,
+                 time.perf_counter() - t0)
+
+        # -- the learning table (phase I d) ----------------------------------------------------
+        table_rows: list[dict] = []
+        if "table" in agents:
+            table = LearningTable.build(labels, names, cfg.table)
+            table.save(run / "learning_table.json")
+            table_rows = table_learning_curve(labels, names, cfg)
+            _write_csv(run / "table_curve.csv", table_rows)
+            state["table"] = "done"
+            LOG.info("learning table: %d entries -> %s", len(table), run / "learning_table.json")
+
+        # -- the SB3 agent ---------------------------------------------------------------------
+        sb3_csv = None
+        if "sb3" in agents:
+            sb3_csv = _train_sb3(cfg, env_kwargs, labels, run, state, args)
+        state["finished"] = True
+    except KeyboardInterrupt:
+        state["interrupted_at_s"] = time.perf_counter() - t0
+        write_json(state_path, state)
+        LOG.warning("interrupted: checkpoint in %s; continue with --resume", run)
+        return 130
+    write_json(state_path, state)
+    png = plot_curves(run, table_rows, sb3_csv)
+    LOG.info("done in %.1f s; results in %s (learning curve %s)", time.perf_counter() - t0,
+             run, png)
+    return 0
+
+
+def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], run: Path,
+               state: dict, args: argparse.Namespace) -> Path:
+    from agents.sb3_regressor import SB3Regressor, SB3Settings
+
+    from agents.config import from_dict
+
+    settings = from_dict(SB3Settings, {"seed": cfg.seed, **cfg.sb3}, "sb3")
+    checkpoint = run / "sb3_checkpoint"
+    log_dir = run / "sb3_logs"
+    if state.get("sb3") == "done" and (run / "sb3_model.zip").is_file():
+        return log_dir / "sb3_progress.csv"
+    if args.resume and checkpoint.is_dir():
+        agent = SB3Regressor.load(checkpoint)
+        LOG.info("resuming the SB3 agent from %s", checkpoint)
+        resume = True
+    else:
+        agent = SB3Regressor(settings, env_kwargs)
+        resume = False
+    try:
+        summary = agent.fit(feasible(labels), log_dir=log_dir, progress=not args.no_progress,
+                            resume=resume)
+    except KeyboardInterrupt:
+        agent.save(checkpoint)
+        state["sb3"] = "interrupted"
+        raise
+    agent.save(run)
+    state["sb3"] = "done"
+    write_json(run / "sb3_summary.json", summary)
+    LOG.info("SB3 agent (%s, trained on %s) -> %s", settings.algorithm, cfg.env.backend,
+             run / "sb3_model.zip")
+    return log_dir / "sb3_progress.csv"
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    buf = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
