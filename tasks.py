@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The README's two commands, with nothing assumed but Python 3.11 and pip.
 
-    python3 tasks.py demo   # train + evaluate the quick config (for now: the lattice benchmark)
+    python3 tasks.py demo   # train + evaluate configs/quick.yaml
     python3 tasks.py test   # the test suite
 
 Each command creates ``.venv`` on first use, installs torch's CPU build *before* the project
@@ -58,13 +58,16 @@ def main(argv: list[str]) -> int:
         return 0
     if argv[0] == "test":
         return subprocess.run([str(py), "-m", "pytest", "-q", *argv[1:]], cwd=ROOT).returncode
-    out = ROOT / "results" / "bench_lattice.txt"
-    code = subprocess.run(
-        [str(py), "benchmarks/bench_lattice.py", "--out", str(out), *argv[1:]], cwd=ROOT
-    ).returncode
-    if code == 0:
-        print(f"results: {out}")
-    return code
+    run, report = ROOT / "runs" / "quick", ROOT / "reports" / "quick"
+    train = [str(py), "train.py", "--config", "configs/quick.yaml", "--out", str(run)]
+    if run.exists():
+        train.append("--resume")  # a second demo reuses the finished run
+    for cmd in (train, [str(py), "evaluate.py", "--run", str(run), "--out", str(report)]):
+        code = subprocess.run([*cmd, *argv[1:]], cwd=ROOT).returncode
+        if code != 0:
+            return code
+    print(f"results: {report / 'report.md'} (run: {run})")
+    return 0
 
 
 if __name__ == "__main__":

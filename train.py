@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from agents.config import TrainConfig, load_config, to_dict
+from agents.config import TrainConfig, from_dict, load_config, to_dict
 from agents.learning_table import LearningTable
 from agents.oracle_labels import OracleLabel, feasible, label_objects
 from envs.objects import ObjectFamily
@@ -89,7 +89,6 @@ def plot_curves(run: Path, table_rows: list[dict], sb3_csv: Path | None) -> Path
                      label="held-out F >= F* (%)")
         axes[0].set_xscale("log")
     axes[0].set(title="learning table", xlabel="oracle labels in the table")
-    axes[0].legend(fontsize=8)
     if sb3_csv is not None and sb3_csv.is_file():
         with sb3_csv.open() as fh:
             rows = list(csv.DictReader(fh))
@@ -102,7 +101,9 @@ def plot_curves(run: Path, table_rows: list[dict], sb3_csv: Path | None) -> Path
                 except ValueError:
                     continue
     axes[1].set(title="SB3 agent", xlabel="environment trials")
-    axes[1].legend(fontsize=8)
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
@@ -185,8 +186,6 @@ def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], ru
                state: dict, args: argparse.Namespace) -> Path:
     from agents.sb3_regressor import SB3Regressor, SB3Settings
 
-    from agents.config import from_dict
-
     settings = from_dict(SB3Settings, {"seed": cfg.seed, **cfg.sb3}, "sb3")
     checkpoint = run / "sb3_checkpoint"
     log_dir = run / "sb3_logs"
@@ -201,7 +200,7 @@ def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], ru
         resume = False
     try:
         summary = agent.fit(feasible(labels), log_dir=log_dir, progress=not args.no_progress,
-                            resume=resume)
+                            reset_num_timesteps=not resume)
     except KeyboardInterrupt:
         agent.save(checkpoint)
         state["sb3"] = "interrupted"

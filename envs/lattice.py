@@ -30,7 +30,7 @@ from envs.objects import ObjectSpec
 
 DEFAULT_PARTICLE_MASS_KG = 0.005
 DEFAULT_MAX_PARTICLES = 2000
-DEFAULT_MIN_LAYERS = 4
+DEFAULT_MIN_LAYERS = 3
 # Explicit integration of a mass-spring network is only trusted well below the period
 # T0 = sqrt(m/k) (the paper's dt << T0); design.md fixes dt <= T0/10.
 EXPLICIT_DT_FRACTION = 0.1

@@ -29,6 +29,8 @@ _DAMPING_MAX_N_S_PER_M = 1e3
 _EXTENT_MAX_M = 1.0
 _DISPLACEMENT_MAX_M = 0.1
 _FRICTION_MAX = 2.0
+# Probes remembered per env (a few hundred bytes each): a training set fits many times over.
+_PROBE_MEMO_SIZE = 10_000
 
 
 class SqueezeLiftEnv(gym.Env):
@@ -79,7 +81,8 @@ class SqueezeLiftEnv(gym.Env):
     An object drawn from ``object_family`` with ``self.np_random`` (or ``options["object"]``),
     at rest on the ground, centred between the open palms, lift at 0. With
     ``sensor_noise`` > 0 every observation entry is multiplied by (1 + N(0, sensor_noise)),
-    drawn from ``self.np_random``.
+    drawn from ``self.np_random``. The backends are deterministic, so the env remembers the
+    noise-free probe of every object it has probed and reuses it when the object returns.
 
     ## Episode End
     ``terminated`` is True after the one grasp; ``truncated`` is always False (registered
@@ -194,6 +197,7 @@ class SqueezeLiftEnv(gym.Env):
                                             dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self._rig: GraspBackend | None = None
+        self._probe_memo: dict[str, tuple[np.ndarray, dict[str, Any]]] = {}
         self._spec: ObjectSpec | None = None
         self._ready = False
 
@@ -207,6 +211,23 @@ class SqueezeLiftEnv(gym.Env):
         elif not isinstance(spec, ObjectSpec):
             raise ValueError(f"options['object'] must be an ObjectSpec, got {type(spec).__name__}")
         self._spec = spec
+        obs_arr, probe_info = self._run_probe(spec)
+        if self.sensor_noise > 0:
+            obs_arr = obs_arr * (1.0 + self.np_random.normal(0.0, self.sensor_noise, obs_arr.shape))
+        if not np.all(np.isfinite(obs_arr)):
+            raise RuntimeError(f"the probe of {spec} gave a non-finite observation {obs_arr}")
+        self._obs = np.clip(obs_arr, self.observation_space.low,
+                            self.observation_space.high).astype(np.float32)
+        self._ready = True
+        return self._obs.copy(), {"object": spec.to_dict(), "probe": dict(probe_info)}
+
+    def _run_probe(self, spec: ObjectSpec) -> tuple[np.ndarray, dict[str, Any]]:
+        """The noise-free probe of ``spec``; memoized, as the backends are deterministic
+        (same spec, same probe), so training on a fixed set of objects probes each once."""
+        key = spec.content_hash()
+        if key in self._probe_memo:
+            obs, info = self._probe_memo[key]
+            return obs.copy(), info
         rig = self._backend()
         try:
             (probe,) = measure_deformability(rig, spec, self._probe)
@@ -218,24 +239,16 @@ class SqueezeLiftEnv(gym.Env):
                *probe.extent_m, *probe.sensed_forces_n, probe.displacements_m[-1]]
         if friction is not None:
             obs.append(friction)
-        obs_arr = np.asarray(obs, dtype=np.float64)
-        if self.sensor_noise > 0:
-            obs_arr = obs_arr * (1.0 + self.np_random.normal(0.0, self.sensor_noise, obs_arr.shape))
-        if not np.all(np.isfinite(obs_arr)):
-            raise RuntimeError(f"the probe of {spec} gave a non-finite observation {obs_arr}")
-        self._obs = np.clip(obs_arr, self.observation_space.low,
-                            self.observation_space.high).astype(np.float32)
-        self._ready = True
         info = {
-            "object": spec.to_dict(),
-            "probe": {
-                "deformability_r_squared": probe.r_squared,
-                "forces_n": probe.forces_n.tolist(),
-                "displacements_m": probe.displacements_m.tolist(),
-                "damping_r_squared": damping.r_squared,
-            },
+            "deformability_r_squared": probe.r_squared,
+            "forces_n": probe.forces_n.tolist(),
+            "displacements_m": probe.displacements_m.tolist(),
+            "damping_r_squared": damping.r_squared,
         }
-        return self._obs.copy(), info
+        obs_arr = np.asarray(obs, dtype=np.float64)
+        if len(self._probe_memo) < _PROBE_MEMO_SIZE:
+            self._probe_memo[key] = (obs_arr.copy(), info)
+        return obs_arr, info
 
     def step(self, action):
         if not self._ready:

@@ -121,12 +121,13 @@ def test_alpha_from_density_and_the_node_budget():
     heavy = make("box", (0.08, 0.08, 0.08), mass_kg=5.0)
     assert discretize(heavy, max_particles=200).num_particles <= 200
     thin = make("box", (0.06, 0.06, 0.015), mass_kg=0.01)
-    assert len(np.unique(discretize(thin, particle_mass_kg=0.01).points[:, 2])) >= 4
+    assert len(np.unique(discretize(thin, particle_mass_kg=0.01).points[:, 2])) >= 3
     ball = make("ellipsoid", (0.046, 0.073, 0.067), mass_kg=0.062)  # lost its x layers once
     grid = discretize(ball).grid_index
     assert min(len(np.unique(grid[:, a])) for a in range(3)) >= DEFAULT_MIN_LAYERS
     with pytest.raises(ValueError, match="layers along every axis"):
-        discretize(make("box", (0.08, 0.08, 0.01), mass_kg=0.01), particle_mass_kg=0.01)
+        discretize(make("box", (0.08, 0.08, 0.01), mass_kg=0.01), particle_mass_kg=0.01,
+                   min_layers=4)
 
 
 def test_period_and_stable_step():

@@ -1,0 +1,102 @@
+"""train.py and evaluate.py end to end, as a user runs them, on a tiny config."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agents.evaluation import METHODS, wilson_interval
+from envs.objects import OBJECTS_DIR
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = """
+seed: 0
+n_train_objects: 6
+env: {backend: particles, object_family: train, probe_forces_n: [0.5, 1.0, 1.5]}
+trial: {squeeze_settle_s: 0.1, lift_duration_s: 0.3, hold_s: 0.1}
+oracle: {batch_size: 8, settings: {tol: 0.05}}
+sb3: {total_timesteps: 16, n_envs: 1, pretrain_epochs: 20, batch_size: 8, prefill: labels,
+      critic_pretrain_steps: 50}
+evaluate: {objects: unseen, n_objects: 4, refine_rounds: 1}
+"""
+RESULT_KEYS = {"success_rate", "success_ci95", "median_excess_force", "p90_excess_force",
+               "slip_rate", "drop_rate", "crush_rate", "decision_time_s"}
+
+
+def run(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> Path:
+    base = tmp_path_factory.mktemp("cli")
+    (base / "tiny.yaml").write_text(TINY)
+    out = base / "runs" / "tiny"
+    run(str(ROOT / "train.py"), "--config", str(base / "tiny.yaml"), "--out", str(out),
+        "--workers", "2", "--no-progress")
+    return out
+
+
+def test_train_writes_the_run_directory(tiny_run):
+    for name in ("config.yaml", "learning_table.json", "labels.json", "table_curve.csv",
+                 "learning_curve.png", "state.json", "sb3_model.zip"):
+        assert (tiny_run / name).is_file(), name
+    table = json.loads((tiny_run / "learning_table.json").read_text())
+    assert table["schema_version"] == 1 and len(table["entries"]) == 6
+    assert (tiny_run.parent / "oracle_cache").is_dir()
+
+
+def test_same_config_and_seed_give_the_same_table(tiny_run, tmp_path):
+    out = tmp_path / "again"
+    run(str(ROOT / "train.py"), "--config", str(tiny_run / "config.yaml"), "--out", str(out),
+        "--agents", "table", "--workers", "1", "--no-progress")
+    assert (out / "learning_table.json").read_text() == \
+        (tiny_run / "learning_table.json").read_text()
+
+
+def test_evaluate_writes_results_and_report(tiny_run, tmp_path):
+    out = tmp_path / "report"
+    proc = run(str(ROOT / "evaluate.py"), "--run", str(tiny_run), "--out", str(out),
+               "--workers", "2", "--no-progress")
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["methods"]) == set(METHODS)
+    for name, r in results["methods"].items():
+        assert RESULT_KEYS <= set(r), name
+        assert 0.0 <= r["success_ci95"][0] <= r["success_rate"] <= r["success_ci95"][1] <= 1.0
+    assert results["methods"]["max_force"]["median_excess_force"] > 0.5
+    for name in ("per_object.csv", "report.md", "deformability.png", "commands.png",
+                 "methods.png", "refinement.png"):
+        assert (out / name).is_file(), name
+    assert "table_interpolated" in proc.stdout
+    assert len((out / "per_object.csv").read_text().splitlines()) == results["n_objects"] + 1
+
+
+def test_evaluate_on_a_mesh_never_seen_in_training(tiny_run, tmp_path):
+    out = tmp_path / "mesh"
+    run(str(ROOT / "evaluate.py"), "--run", str(tiny_run), "--objects",
+        str(OBJECTS_DIR / "mesh_test.yaml"), "--out", str(out), "--workers", "1",
+        "--no-progress")
+    results = json.loads((out / "results.json").read_text())
+    assert results["n_objects"] == 3
+    assert "mesh" in (out / "per_object.csv").read_text()
+
+
+def test_bad_config_value_fails_naming_it(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(TINY.replace("n_train_objects: 6", "n_train_objects: -2"))
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "--config", str(bad),
+                           "--out", str(tmp_path / "r")], capture_output=True, text=True)
+    assert proc.returncode != 0 and "n_train_objects=-2" in proc.stderr
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(19, 20)
+    assert lo == pytest.approx(0.7639, abs=1e-3) and hi == pytest.approx(0.9911, abs=1e-3)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
