@@ -1,0 +1,187 @@
+"""Ground-truth static stiffness of a lattice: the exact linear statics of its spring network.
+
+The paper's deformability D (section IV, Fig. 5) is the slope of f = D x: palm force over the
+reduction of the palm gap. For the particle backend it can be computed exactly, without any
+time stepping, from the spring network linearized about its rest state.
+
+Definition used for evaluation (:func:`static_stiffness_n_per_m` with the defaults):
+
+* the structure is every Kelvin spring of the lattice linearized at rest: spring s between
+  particles i and j with unit direction n contributes ``k n n^T`` to the 3x3 blocks
+  (i, i), (j, j) and ``-k n n^T`` to (i, j), (j, i); damping plays no part in statics;
+* the **contact sets** are the particles a flat plate normal to x meets first: those of
+  ``faces_minus_x`` (``faces_plus_x``) whose x lies within ``_FLAT_TOL`` alpha of the lowest
+  (highest) x of the lattice. For a box these are exactly the two x faces;
+* the two rigid plates close symmetrically: every particle of the -x set moves by +delta/2
+  in x, every particle of the +x set by -delta/2, and both sets are **held by stick
+  friction**: their y and z displacements are zero (all three DOFs of a contact particle
+  are fixed, the rest are free). This is the backend's contact model below its Coulomb
+  limit (a tangential anchor spring, see ``particles.py``), so a squeeze that does not
+  slip reproduces it;
+* D = (force the -x plate exerts along x) / delta, in N/m. By symmetry the +x plate carries
+  the same force.
+
+Passing ``normal_contact_stiffness_n_per_m`` (and the tangential one) replaces the rigid
+constraints by the backend's penalty springs between each contact particle and its plate:
+that is the stiffness a simulated squeeze measures, slightly below the rigid-plate D
+because the penalty springs sit in series with the object.
+
+Gravity and the ground play no part in D; :func:`ground_sag_m` is the same linear statics
+for an object resting on the ground under gravity (the settled state the backend starts
+from).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from envs.lattice import Lattice
+
+# A particle counts as on a flat face when its coordinate lies within this fraction of
+# alpha of the extreme one: it absorbs rounding of the lattice coordinates only.
+_FLAT_TOL = 1e-6
+
+
+def assemble_stiffness(lattice: Lattice) -> sp.csr_matrix:
+    """The (3N, 3N) stiffness matrix of the spring network at rest, N/m (DOF 3 i + axis)."""
+    i, j = lattice.springs[:, 0], lattice.springs[:, 1]
+    d = lattice.points[j] - lattice.points[i]
+    n = d / np.linalg.norm(d, axis=1, keepdims=True)
+    blocks = lattice.spring_stiffness_n_per_m * n[:, :, None] * n[:, None, :]  # (S, 3, 3)
+    ax = np.arange(3)
+    rows, cols, vals = [], [], []
+    for a, b, sign in ((i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)):
+        rows.append((3 * a[:, None, None] + ax[None, :, None]).repeat(3, axis=2).ravel())
+        cols.append((3 * b[:, None, None] + ax[None, None, :]).repeat(3, axis=1).ravel())
+        vals.append(sign * blocks.ravel())
+    size = 3 * lattice.num_particles
+    return sp.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size)
+    ).tocsr()
+
+
+def plate_contact_sets(lattice: Lattice) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the particles the -x and +x plates meet first (see the module docstring)."""
+    x = lattice.points[:, 0]
+    tol = _FLAT_TOL * lattice.alpha_m
+    minus = np.flatnonzero(lattice.faces_minus_x & (x <= x.min() + tol))
+    plus = np.flatnonzero(lattice.faces_plus_x & (x >= x.max() - tol))
+    return minus, plus
+
+
+def bottom_contact_set(lattice: Lattice) -> np.ndarray:
+    """Indices of the particles in the lowest z layer: the ones resting on the ground."""
+    z = lattice.points[:, 2]
+    return np.flatnonzero(z <= z.min() + _FLAT_TOL * lattice.alpha_m)
+
+
+def _penalty_matrix(
+    n_dof: int, nodes: np.ndarray, normal_axis: int, k_normal: float, k_tangential: float
+) -> sp.csr_matrix:
+    diag = np.zeros(n_dof)
+    for axis in range(3):
+        diag[3 * nodes + axis] = k_normal if axis == normal_axis else k_tangential
+    return sp.diags(diag).tocsr()
+
+
+def _check_positive(name: str, value: float | None) -> None:
+    if value is not None and not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name}={value!r} must be a positive finite stiffness in N/m or None")
+
+
+def static_stiffness_n_per_m(
+    lattice: Lattice,
+    normal_contact_stiffness_n_per_m: float | None = None,
+    tangential_contact_stiffness_n_per_m: float | None = None,
+) -> float:
+    """D = plate force / plate gap reduction (N/m) of ``lattice`` squeezed between x plates.
+
+    With both contact stiffnesses ``None`` (the default) the plates are rigid and the
+    contact particles stick: the ground-truth D. With values, each contact particle is tied
+    to its plate by a penalty spring of that stiffness along x (normal) and along y and z
+    (tangential, the stick spring): the stiffness the particle backend's squeeze measures.
+    """
+    _check_positive("normal_contact_stiffness_n_per_m", normal_contact_stiffness_n_per_m)
+    _check_positive("tangential_contact_stiffness_n_per_m", tangential_contact_stiffness_n_per_m)
+    if (normal_contact_stiffness_n_per_m is None) != (tangential_contact_stiffness_n_per_m is None):
+        raise ValueError(
+            "give both normal_contact_stiffness_n_per_m and tangential_contact_stiffness_n_per_m"
+            " (penalty plates) or neither (rigid plates)"
+        )
+    minus, plus = plate_contact_sets(lattice)
+    k = assemble_stiffness(lattice)
+    n_dof = k.shape[0]
+    # Unit gap reduction: each plate moves inward by 1/2 (linear statics scale with delta).
+    plate = np.zeros(n_dof)
+    plate[3 * minus] = 0.5
+    plate[3 * plus] = -0.5
+    if normal_contact_stiffness_n_per_m is None:
+        fixed = np.zeros(n_dof, dtype=bool)
+        for axis in range(3):
+            fixed[3 * minus + axis] = True
+            fixed[3 * plus + axis] = True
+        free = ~fixed
+        u = plate.copy()
+        if free.any():
+            rhs = -(k[free][:, fixed] @ plate[fixed])
+            u[free] = _solve(k[free][:, free], rhs)
+        reaction = k @ u
+        return float(reaction[3 * minus].sum())
+    kp = _penalty_matrix(
+        n_dof, np.concatenate([minus, plus]), 0, normal_contact_stiffness_n_per_m,
+        tangential_contact_stiffness_n_per_m,
+    )
+    u = _solve(k + kp, kp @ plate)
+    return float(normal_contact_stiffness_n_per_m * (0.5 - u[3 * minus]).sum())
+
+
+def _solve(matrix: sp.spmatrix, rhs: np.ndarray) -> np.ndarray:
+    """Sparse direct solve that refuses a mechanism (a singular network) with a sentence."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", spla.MatrixRankWarning)
+        try:
+            u = spla.spsolve(sp.csc_matrix(matrix), rhs)
+        except (spla.MatrixRankWarning, RuntimeError) as exc:
+            raise ValueError(
+                "the spring network between the plates is a mechanism (singular stiffness):"
+                " some particles can move without stretching a spring; add spring sets"
+                f" (shear, body_diagonal) to the lattice ({exc})"
+            ) from exc
+    if not np.all(np.isfinite(u)):
+        raise ValueError("the spring network between the plates is singular: no static D")
+    return np.atleast_1d(u)
+
+
+def ground_sag_m(
+    lattice: Lattice,
+    gravity_m_s2: float,
+    normal_contact_stiffness_n_per_m: float,
+    tangential_contact_stiffness_n_per_m: float,
+) -> np.ndarray | None:
+    """(N, 3) static displacement of the object resting on the ground under gravity, m.
+
+    The lowest layer is tied to the ground by the backend's penalty springs (normal along z,
+    stick along x and y). Returns ``None`` where that support leaves the network singular
+    (a shape that rests on one particle): the caller then settles it dynamically.
+    """
+    bottom = bottom_contact_set(lattice)
+    k = assemble_stiffness(lattice)
+    n_dof = k.shape[0]
+    kp = _penalty_matrix(
+        n_dof, bottom, 2, normal_contact_stiffness_n_per_m, tangential_contact_stiffness_n_per_m
+    )
+    load = np.zeros(n_dof)
+    load[2::3] = -lattice.particle_mass_kg * gravity_m_s2
+    system = (k + kp).tocsc()
+    try:
+        u = _solve(system, load)
+    except ValueError:
+        return None
+    residual = np.linalg.norm(system @ u - load)
+    if residual > _FLAT_TOL * max(np.linalg.norm(load), np.finfo(float).tiny):
+        return None
+    return u.reshape(-1, 3)
