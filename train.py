@@ -34,6 +34,8 @@ AGENTS = ("table", "sb3")
 # Share of the labels held out to draw the table's learning curve (never used to build it).
 CURVE_HOLDOUT = 0.25
 CURVE_POINTS = 6
+# Training-progress columns drawn (fractions and rewards share one axis).
+SB3_CURVE_COLUMNS = ("success_rate", "mean_reward")
 LOG = logging.getLogger("softgrasp.train")
 
 
@@ -79,6 +81,7 @@ def plot_curves(run: Path, table_rows: list[dict], sb3_csv: Path | None) -> Path
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     if table_rows:
@@ -88,18 +91,18 @@ def plot_curves(run: Path, table_rows: list[dict], sb3_csv: Path | None) -> Path
         axes[0].plot(n, [100 * r["success_rate"] for r in table_rows], "s--",
                      label="held-out F >= F* (%)")
         axes[0].set_xscale("log")
+        axes[0].set_xticks(n)
+        axes[0].xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        axes[0].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     axes[0].set(title="learning table", xlabel="oracle labels in the table")
     if sb3_csv is not None and sb3_csv.is_file():
         with sb3_csv.open() as fh:
             rows = list(csv.DictReader(fh))
         if rows:
-            keys = [k for k in rows[0] if k != "timesteps"]
             t = [float(r["timesteps"]) for r in rows]
-            for k in keys:
-                try:
-                    axes[1].plot(t, [float(r[k]) for r in rows], label=k)
-                except ValueError:
-                    continue
+            for k in SB3_CURVE_COLUMNS:
+                if k in rows[0]:
+                    axes[1].plot(t, [float(r[k]) for r in rows], "o-", label=k)
     axes[1].set(title="SB3 agent", xlabel="environment trials")
     for ax in axes:
         if ax.get_legend_handles_labels()[0]:

@@ -48,8 +48,9 @@ class OracleConfig:
 
     settings: OracleSettings = field(default_factory=OracleSettings)
     """Bracketing and bisection of the iterative lifting."""
-    batch_size: int = 8
-    """Forces tried per pass on the particle backend."""
+    batch_size: int = 1
+    """Forces tried per pass on the particle backend (1 measured fastest: bisection needs
+    7 trials where an 8-way multisection needs 24 at only ~2x the throughput)."""
 
 
 @dataclass(frozen=True)

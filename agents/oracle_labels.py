@@ -109,7 +109,7 @@ def label_objects(
     specs: Sequence[ObjectSpec],
     env_kwargs: dict[str, Any],
     workers: int = 1,
-    oracle_batch_size: int = 8,
+    oracle_batch_size: int = 1,
     oracle: OracleSettings | None = None,
     cache_dir: str | Path | None = None,
     progress: bool = True,

@@ -9,7 +9,7 @@ env:
   sensor_noise: 0.0
   observe_friction: false
 oracle:
-  batch_size: 8
+  batch_size: 1
   settings: {start_fraction: 0.6, growth: 1.3, max_force_n: 30.0, tol: 0.02}
 table:
   mode: interpolate
