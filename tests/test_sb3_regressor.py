@@ -1,0 +1,223 @@
+"""SB3Regressor: settings validation, warm start, tiny fits of each algorithm, save/load,
+interrupt and resume. Real particle-backend envs on small, quick objects."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.callbacks import BaseCallback
+
+from agents.oracle_labels import OracleLabel, label_objects
+from agents.sb3_regressor import (
+    META_FILE,
+    MODEL_FILE,
+    PROGRESS_COLUMNS,
+    PROGRESS_FILE,
+    VECNORMALIZE_FILE,
+    SB3Regressor,
+    SB3Settings,
+    TrainingInfo,
+    log_features,
+)
+from envs.objects import ObjectSpec
+from envs.physics import SimulationDiverged
+from envs.procedures import OracleSettings, TrialSettings
+
+# Heavy-ish, soft-ish small boxes: few lattice nodes and a large stable time step.
+SPECS = [
+    ObjectSpec("box", (0.04, 0.04, 0.04), m, k, 0.05, friction=0.6)
+    for m, k in [(0.08, 400.0), (0.12, 600.0), (0.16, 500.0), (0.2, 800.0), (0.25, 600.0),
+                 (0.3, 900.0)]
+]
+QUICK_TRIAL = TrialSettings(squeeze_settle_s=0.1, lift_duration_s=0.3, hold_s=0.1)
+ENV_KWARGS = {"backend": "particles", "object_family": SPECS, "probe_forces_n": (0.5, 1.0, 1.5),
+              "trial_settings": QUICK_TRIAL, "max_force_n": 10.0}
+# Tiny budgets: the default run must stay well under a minute on two cores.
+TINY = {"total_timesteps": 12, "pretrain_epochs": 150, "n_envs": 1, "batch_size": 16,
+        "critic_pretrain_steps": 50, "progress_interval": 4, "prefill": "labels"}
+
+
+@pytest.fixture(scope="module")
+def labels() -> list[OracleLabel]:
+    """Real probe observations and real particle-oracle F* for the six specs."""
+    # A coarser bisection than the default 2%: labels for tests, not for scoring.
+    return label_objects(SPECS, ENV_KWARGS, workers=1, progress=False,
+                         oracle=OracleSettings(tol=0.05))
+
+
+def _observations(labels: list[OracleLabel]) -> np.ndarray:
+    return np.stack([lab.observation for lab in labels])
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("algorithm", "ddpg"), ("total_timesteps", -1), ("total_timesteps", 2.5),
+     ("action_noise_std", 2.0), ("learning_rate", 0.0), ("batch_size", 0),
+     ("net_arch", ()), ("net_arch", (64, 0)), ("force_margin", -0.1), ("n_envs", 0),
+     ("seed", -3), ("prefill", "bogus"), ("warm_start", "yes"),
+     ("prefill_force_factors", (1.0, -1.0))],
+)
+def test_bad_settings_raise_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=rf"SB3Settings\.{field}="):
+        SB3Settings(**{field: value})
+
+
+def test_settings_round_trip_through_dict():
+    s = SB3Settings(net_arch=[32, 16], algorithm="sac")
+    assert s.net_arch == (32, 16)
+    assert SB3Settings.from_dict(s.to_dict()) == s
+    with pytest.raises(ValueError, match="unknown SB3Settings field"):
+        SB3Settings.from_dict({"nope": 1})
+
+
+def test_log_features_are_finite_at_zero():
+    x = np.array([[0.0, 1.0, 1e4]], dtype=np.float32)
+    y = log_features(x)
+    assert y.dtype == np.float32 and np.all(np.isfinite(y))
+    assert y[0, 2] == pytest.approx(math.log(1e4), rel=1e-6)
+
+
+class _DivergesOnce(gym.Env):
+    """Its first reset fails as SqueezeLiftEnv does when the probe diverges."""
+
+    observation_space = gym.spaces.Box(0.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    resets = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.resets += 1
+        if self.resets == 1:
+            raise RuntimeError("the probe diverged") from SimulationDiverged(0.001, "blew up")
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(1, np.float32), 1.0, True, False, {"outcome": "success"}
+
+
+def test_training_env_redraws_an_object_whose_probe_diverges():
+    env = TrainingInfo(_DivergesOnce())
+    _, info = env.reset(seed=0)
+    assert info["redraws"] == 1
+    assert env.step(np.zeros(1))[4]["is_success"] is True
+
+
+def test_predict_before_fit_says_what_to_do():
+    agent = SB3Regressor(SB3Settings(), ENV_KWARGS)
+    with pytest.raises(RuntimeError, match="call fit"):
+        agent.predict(np.ones(len(agent.observation_names), dtype=np.float32))
+
+
+def test_warm_start_alone_fits_the_labels(labels):
+    agent = SB3Regressor(SB3Settings(**{**TINY, "total_timesteps": 0, "pretrain_epochs": 400}),
+                         ENV_KWARGS)
+    summary = agent.fit(labels, progress=False)
+    assert summary["warm_start"] and summary["timesteps"] == 0
+    target = np.array([lab.force_n for lab in labels]) * 1.05
+    pred = agent.predict_batch(_observations(labels))
+    assert np.median(np.abs(pred / target - 1.0)) < 0.2
+    assert np.corrcoef(pred, target)[0, 1] > 0.8
+    assert summary["pretrain_median_rel_error"] < 0.2
+    assert summary["prefill_transitions"] == len(labels) * len(SB3Settings().prefill_force_factors)
+
+
+def test_td3_fit_save_load_round_trip(labels, tmp_path):
+    agent = SB3Regressor(SB3Settings(**{**TINY, "prefill": "trials"}), ENV_KWARGS)
+    summary = agent.fit(labels, log_dir=tmp_path / "logs", progress=False)
+    assert summary["timesteps"] == TINY["total_timesteps"]
+    assert summary["backend"] == "particles"
+    assert 0.0 <= summary["final_success_rate"] <= 1.0
+    assert math.isfinite(summary["critic_pretrain_loss"])
+    with (tmp_path / "logs" / PROGRESS_FILE).open() as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == PROGRESS_COLUMNS and len(rows) >= 2
+    assert int(rows[-1][0]) == TINY["total_timesteps"]
+
+    one = agent.predict(labels[0].observation)
+    assert isinstance(one, float) and 0.0 <= one <= ENV_KWARGS["max_force_n"]
+    before = agent.predict_batch(_observations(labels))
+    agent.save(tmp_path / "model")
+    for name in (MODEL_FILE, VECNORMALIZE_FILE, META_FILE):
+        assert (tmp_path / "model" / name).is_file()
+    assert not list((tmp_path / "model").glob(".*tmp*"))
+    meta = json.loads((tmp_path / "model" / META_FILE).read_text())
+    assert meta["backend"] == "particles" and meta["env_kwargs_dropped"] == []
+    assert meta["observation_names"] == list(agent.observation_names)
+    assert meta["settings"]["algorithm"] == "td3"
+    loaded = SB3Regressor.load(tmp_path / "model")
+    np.testing.assert_array_equal(loaded.predict_batch(_observations(labels)), before)
+    assert loaded.backend == "particles" and loaded.observation_names == agent.observation_names
+    assert loaded.settings == agent.settings
+    loaded.save(tmp_path / "again")  # a loaded agent saves too
+    np.testing.assert_array_equal(
+        SB3Regressor.load(tmp_path / "again").predict_batch(_observations(labels)), before)
+
+
+@pytest.mark.parametrize("algorithm", ["sac", "ppo"])
+def test_other_algorithms_are_selectable(labels, algorithm):
+    settings = SB3Settings(**{**TINY, "algorithm": algorithm, "pretrain_epochs": 200})
+    agent = SB3Regressor(settings, ENV_KWARGS)
+    summary = agent.fit(labels, progress=False)
+    assert summary["algorithm"] == algorithm and summary["timesteps"] >= TINY["total_timesteps"]
+    assert summary["pretrain_median_rel_error"] < 0.3
+    pred = agent.predict_batch(_observations(labels))
+    assert np.all((pred >= 0.0) & (pred <= ENV_KWARGS["max_force_n"]))
+
+
+def test_no_warm_start_trains_from_scratch(labels):
+    agent = SB3Regressor(SB3Settings(**{**TINY, "warm_start": False}), ENV_KWARGS)
+    summary = agent.fit(labels, progress=False)
+    assert not summary["warm_start"] and summary["timesteps"] == TINY["total_timesteps"]
+    assert math.isnan(summary["pretrain_loss"])
+
+
+class _InterruptAt(BaseCallback):
+    """Raises KeyboardInterrupt once training reaches ``at`` timesteps (a Ctrl-C)."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.at:
+            raise KeyboardInterrupt
+        return True
+
+
+def test_interrupt_save_and_resume(labels, tmp_path):
+    agent = SB3Regressor(SB3Settings(**TINY), ENV_KWARGS)
+    with pytest.raises(KeyboardInterrupt):
+        agent.fit(labels, progress=False, callback=_InterruptAt(5))
+    assert 5 <= agent.num_timesteps < TINY["total_timesteps"]
+    agent.save(tmp_path / "ckpt")
+    resumed = SB3Regressor.load(tmp_path / "ckpt")
+    assert resumed.num_timesteps == agent.num_timesteps
+    summary = resumed.fit([], progress=False, reset_num_timesteps=False)
+    assert summary["timesteps"] == TINY["total_timesteps"]
+    assert not summary["warm_start"]
+    # The interrupted agent itself can also go on in memory.
+    assert agent.fit([], progress=False, reset_num_timesteps=False)["timesteps"] == (
+        TINY["total_timesteps"])
+
+
+def test_same_seed_same_model(labels):
+    def run() -> np.ndarray:
+        agent = SB3Regressor(SB3Settings(**{**TINY, "total_timesteps": 4}), ENV_KWARGS)
+        agent.fit(labels, progress=False)
+        return agent.predict_batch(_observations(labels))
+
+    np.testing.assert_array_equal(run(), run())
+
+
+@pytest.mark.slow  # spawning two workers that import torch and numba costs ~15 s
+def test_subprocess_envs(labels):
+    """The default n_envs=2 path: the env factory and its kwargs pickle into spawned
+    workers."""
+    agent = SB3Regressor(SB3Settings(**{**TINY, "n_envs": 2, "total_timesteps": 4}),
+                         ENV_KWARGS)
+    assert agent.fit(labels, progress=False)["timesteps"] >= 4
