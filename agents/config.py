@@ -36,6 +36,10 @@ class EnvConfig:
     """Force at action +1, N."""
     sensor_noise: float = 0.0
     """Relative std of the observation noise."""
+    force_cost: float = 0.5
+    """Weight of the force term of the reward (what SB3 trades against failures)."""
+    failure_penalty: float = -1.0
+    """Reward of a slip, drop or crush."""
     observe_friction: bool = False
     """Add the slip probe's friction estimate to the observation."""
     probe_forces_n: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0)
@@ -98,6 +102,7 @@ class TrainConfig:
         return {"backend": e.backend, "control_mode": e.control_mode,
                 "object_family": e.object_family, "max_force_n": e.max_force_n,
                 "sensor_noise": e.sensor_noise, "observe_friction": e.observe_friction,
+                "force_cost": e.force_cost, "failure_penalty": e.failure_penalty,
                 "probe_forces_n": tuple(e.probe_forces_n), "trial_settings": self.trial}
 
 

@@ -87,7 +87,11 @@ def label_one(job: LabelJob) -> OracleLabel:
         return OracleLabel.from_dict(json.loads(cache.read_text()))
     env = SqueezeLiftEnv(**job.env_kwargs)
     try:
-        obs, info = env.reset(seed=0, options={"object": job.spec})
+        try:
+            obs, info = env.reset(seed=0, options={"object": job.spec})
+        except RuntimeError as exc:  # the probe diverged: no label, but say why
+            return OracleLabel(job.spec, np.zeros(env.observation_space.shape, np.float32),
+                               math.inf, 0.0, False, True, 0, {"error": str(exc)})
         kwargs = dict(env.backend_kwargs)
         if env.backend == "particles":
             kwargs["batch_size"] = job.oracle_batch_size

@@ -14,13 +14,21 @@ that TD3 needs ~10^4 grasp trials to come within ~10% of F*, while a 2x64 MLP re
    backend: one pass per label); with ``prefill="labels"`` the outcome is read off the label
    (success iff force >= F*), which is free but blind to crushing.
 3. **Critic pre-training** on that buffer. SqueezeLift episodes are one step long, so
-   Q(s, a) = E[r | s, a] and the critic is fitted by plain regression on rewards. Without
-   it the first actor updates would follow a random critic and undo step 1.
+   Q(s, a) = E[r | s, a] and the critic is fitted by plain regression on rewards, so that
+   the first actor updates follow a critic that has seen the labels rather than a random one.
 
 Then ``model.learn`` runs ``total_timesteps`` env trials. Observations pass through
 :class:`LogFeatures` (weight, D and the probe compression span decades) and SB3's
 ``VecNormalize`` (``norm_obs=True``, ``norm_reward=False``), whose statistics are seeded
 from the labels and saved with the model.
+
+Measured (benchmarks/bench_sb3_warmstart.py, particle backend, "train" family, 199 train
+labels, 49 held-out objects, default settings, seeds 0 and 1): the warm start alone gives
++4.9% median excess force but only 76-84% success; warm start + 2000 TD3 trials +34/+38% at
+98%; no warm start + 2000 trials +180/+135% at 98/94%; SAC (default entropy, seed 0) warm
+start + 2000 trials +207%. RL after the warm start trades force for reliability: with the env's
+default ``force_cost`` 0.5 a failed grasp costs ~2 reward while 30% excess at F* ~ 2 N costs
+0.03, so the reward's optimum lies well above F*; ``force_cost=5`` gave +21% at 96%.
 
 Use (train.py)::
 
@@ -135,7 +143,8 @@ class SB3Settings:
     """How the SB3 grasp-force agent is built, warm-started and trained."""
 
     algorithm: str = "td3"
-    """SB3 algorithm: "td3" (default, best measured in design.md), "sac" or "ppo"."""
+    """SB3 algorithm: "td3" (default: best measured, here and in design.md), "sac" or
+    "ppo"."""
     total_timesteps: int = 2000
     """Env trials (one grasp each) of RL after the warm start."""
     warm_start: bool = True

@@ -1,6 +1,6 @@
-# The full experiment (about an hour on 2 cores).
+# The full experiment (about 40 minutes on 2 cores): the numbers in the README.
 seed: 0
-n_train_objects: 300
+n_train_objects: 200
 env:
   backend: particles
   control_mode: force
@@ -8,6 +8,7 @@ env:
   max_force_n: 10.0
   sensor_noise: 0.0
   observe_friction: false
+  force_cost: 5.0          # SB3 trades force against failures through this weight
 oracle:
   batch_size: 1
   settings: {start_fraction: 0.6, growth: 1.3, max_force_n: 30.0, tol: 0.02}
@@ -17,9 +18,10 @@ table:
   safety_margin: 0.05
 sb3:
   algorithm: td3
-  total_timesteps: 5000
+  total_timesteps: 3000
+  force_margin: 0.08
   n_envs: 2
 evaluate:
   objects: unseen
-  n_objects: 200
-  refine_rounds: 5
+  n_objects: 150
+  refine_rounds: 4

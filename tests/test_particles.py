@@ -262,7 +262,7 @@ def test_divergence_is_caught_within_50_ms():
     be = ParticleBackend()
     be.reset(CUBE, lat)
     vel = np.zeros((lat.num_particles, 3))
-    vel[0, 0] = 6.0
+    vel[0, 0] = 2.5 * ParticleSettings().max_node_speed_m_s
     be.set_state(be.positions_m()[0], vel)
     with pytest.raises(SimulationDiverged, match="speed") as info:
         be.advance(1.0)

@@ -144,8 +144,11 @@ class ParticleSettings:
     """Simulated time reset() lets the object settle on the ground, s."""
     open_clearance_fraction: float = 0.25
     """reset() opens each palm this fraction of the object's x extent clear of it."""
-    max_node_speed_m_s: float = 5.0
-    """A particle (or palm) faster than this counts as a blow-up, m/s."""
+    max_node_speed_m_s: float = 20.0
+    """A particle (or palm) faster than this counts as a blow-up, m/s. 5 m/s (PyBullet's
+    first sign of a blow-up) tripped on the settling transient of coarse, light lattices
+    (a 33-particle 4.7 cm sphere reached 5.4 m/s for a millisecond and then settled); a
+    real blow-up grows exponentially and passes 20 m/s within a few more steps."""
     max_bbox_growth: float = 1.5
     """A bounding-box extent above this multiple of the largest starting extent diverges."""
     max_palm_travel_factor: float = 4.0
