@@ -9,7 +9,6 @@ interval), its excess force F/F* - 1 over successes, and its slip, drop and crus
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ import numpy as np
 
 from agents.learning_table import LearningTable
 from agents.oracle_labels import OracleLabel
+from agents.parallel import map_jobs
 from envs.objects import ObjectSpec
 from envs.physics import make_backend
 from envs.physics.base import GRAVITY_M_S2
@@ -76,23 +76,7 @@ def run_trial_job(job: TrialJob) -> list[GraspOutcome]:
 
 def run_trials(jobs: Sequence[TrialJob], workers: int = 1, progress: bool = True,
                desc: str = "grasp trials") -> list[list[GraspOutcome]]:
-    from tqdm.auto import tqdm
-
-    bar = tqdm(total=len(jobs), desc=desc, disable=not progress, unit="obj")
-    out: list[list[GraspOutcome]] = []
-    try:
-        if workers <= 1:
-            for job in jobs:
-                out.append(run_trial_job(job))
-                bar.update()
-        else:
-            with mp.get_context("spawn").Pool(workers) as pool:
-                for res in pool.imap(run_trial_job, jobs):
-                    out.append(res)
-                    bar.update()
-    finally:
-        bar.close()
-    return out
+    return map_jobs(run_trial_job, jobs, workers, progress, desc)
 
 
 def score(outcomes: Sequence[GraspOutcome], oracle_n: Sequence[float],

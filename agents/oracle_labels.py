@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing as mp
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.parallel import map_jobs
 from envs.objects import ObjectSpec
 from envs.physics import make_backend
 from envs.procedures import OracleSettings, atomic_write_text, min_grasp_force
@@ -120,26 +120,9 @@ def label_objects(
     desc: str = "oracle labels",
 ) -> list[OracleLabel]:
     """Label every spec, in ``workers`` processes, in input order, with a progress bar."""
-    from tqdm.auto import tqdm
-
     jobs = [LabelJob(s, dict(env_kwargs), oracle_batch_size, oracle or OracleSettings(),
                      None if cache_dir is None else str(cache_dir)) for s in specs]
-    bar = tqdm(total=len(jobs), desc=desc, disable=not progress, unit="obj")
-    out: list[OracleLabel] = []
-    try:
-        if workers <= 1:
-            for job in jobs:
-                out.append(label_one(job))
-                bar.update()
-        else:
-            # spawn: PyBullet clients and numba state must not be forked mid-flight.
-            with mp.get_context("spawn").Pool(workers) as pool:
-                for label in pool.imap(label_one, jobs):
-                    out.append(label)
-                    bar.update()
-    finally:
-        bar.close()
-    return out
+    return map_jobs(label_one, jobs, workers, progress, desc)
 
 
 def feasible(labels: Iterable[OracleLabel]) -> list[OracleLabel]:
