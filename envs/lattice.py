@@ -8,7 +8,8 @@ How alpha is chosen when it is not given (the paper derives it from density):
 one particle of nominal mass m_p per lattice cell, so alpha = (m_p / rho)^(1/3) with
 rho = mass / volume. alpha is then clamped: at most ``size / (min_layers - 1)`` along the
 smallest extent and shrunk by 10% steps until the lattice keeps ``min_layers`` distinct
-coordinates along every axis (curved shapes lose outer layers to the inside test), then
+coordinates along every axis (curved shapes lose outer layers to the inside test) and at
+least ``min_particles`` particles, then
 raised until the particle count fits ``max_particles`` (the node budget of the backends).
 
 For a box of sides X, Y, Z that are multiples of alpha the count equals the paper's formula
@@ -31,6 +32,10 @@ from envs.objects import ObjectSpec
 DEFAULT_PARTICLE_MASS_KG = 0.005
 DEFAULT_MAX_PARTICLES = 2000
 DEFAULT_MIN_LAYERS = 3
+# A 4-6 cm sphere at the density rule's alpha keeps 7 particles (a star: one centre, six
+# tips); the particle backend's step bound, measured on cubes, does not hold for it and it
+# blew up on the ground. 20 particles gives every shape a body, not a star.
+DEFAULT_MIN_PARTICLES = 20
 # Explicit integration of a mass-spring network is only trusted well below the period
 # T0 = sqrt(m/k) (the paper's dt << T0); design.md fixes dt <= T0/10.
 EXPLICIT_DT_FRACTION = 0.1
@@ -246,11 +251,14 @@ def discretize(
     max_particles: int = DEFAULT_MAX_PARTICLES,
     particle_mass_kg: float = DEFAULT_PARTICLE_MASS_KG,
     min_layers: int = DEFAULT_MIN_LAYERS,
+    min_particles: int = DEFAULT_MIN_PARTICLES,
     spring_sets: tuple[str, ...] = SPRING_SETS,
 ) -> Lattice:
     """Discretize ``spec`` into a :class:`Lattice` (see the module docstring for alpha)."""
     if max_particles < 8:
         raise ValueError(f"max_particles={max_particles!r} must be at least 8")
+    if min_particles < 2:
+        raise ValueError(f"min_particles={min_particles!r} must be at least 2")
     if min_layers < 2:
         raise ValueError(f"min_layers={min_layers!r} must be at least 2")
     unknown = set(spring_sets) - set(SPRING_SETS)
@@ -273,13 +281,15 @@ def discretize(
         pts, idx = _grid_points(spec, alpha_m)
         # Curved shapes can lose their outer layers to the inside test: refine until every
         # axis keeps min_layers (the squeeze axis needs particles between its two faces).
-        while _layers(idx) < min_layers and len(pts) <= max_particles:
+        while (_layers(idx) < min_layers or len(pts) < min_particles) and (
+            len(pts) <= max_particles
+        ):
             alpha_m *= _LAYER_SHRINK
             pts, idx = _grid_points(spec, alpha_m)
         while len(pts) > max_particles:
             alpha_m *= max((len(pts) / max_particles) ** (1.0 / 3.0), _BUDGET_GROWTH)
             pts, idx = _grid_points(spec, alpha_m)
-        if _layers(idx) < min_layers:
+        if _layers(idx) < min_layers or len(pts) < min(min_particles, max_particles):
             raise ValueError(
                 f"a {spec.shape} of size {spec.size_m} needs more than max_particles="
                 f"{max_particles} particles for {min_layers} layers along every axis; raise"

@@ -218,6 +218,8 @@ class ProbeSettings:
     samples: int = 4
     approach_rate_m_s: float = 0.2
     """Closing speed of the palm gap on the way to first touch."""
+    weigh_s: float = 0.05
+    """Time over which the scale's reading is averaged into the weight."""
     damping_displacements_m: tuple[float, ...] = (0.001, 0.002, 0.003)
     """Known compressions held in the damping probe."""
     damping_rates_m_s: tuple[float, ...] = (0.01, 0.02, 0.03)
@@ -225,7 +227,8 @@ class ProbeSettings:
 
     def __post_init__(self) -> None:
         _validate(self, {"touch_force_n": _POS, "ramp_s": _NONNEG, "settle_s": _POS,
-                         "samples": (1, 1000, True, True), "approach_rate_m_s": _POS})
+                         "samples": (1, 1000, True, True), "approach_rate_m_s": _POS,
+                         "weigh_s": _NONNEG})
         if not self.forces_n or any(not f > self.touch_force_n for f in self.forces_n):
             raise ValueError(
                 f"ProbeSettings.forces_n={self.forces_n!r} must be non-empty and each above"
@@ -313,7 +316,11 @@ def measure_deformability(
     """
     cfg = settings or ProbeSettings()
     rest = backend.reset(spec, lattice)
-    _close_to_touch(backend, rest, cfg.approach_rate_m_s)
+    # The scale is read over a window: an object still rocking on its support (a ball on
+    # one lattice particle) loads it unevenly, but its mean is the weight.
+    weighing = _sample(backend, cfg.weigh_s, cfg.samples) if cfg.weigh_s > 0 else [rest]
+    weight = np.mean([s.ground_force_n for s in weighing], axis=0)
+    _close_to_touch(backend, weighing[-1], cfg.approach_rate_m_s)
     touch = _hold_force(backend, cfg.touch_force_n, cfg)
     gap0 = np.mean([s.palm_gap_m for s in touch], axis=0)
     f0 = np.mean([s.squeeze_force_n for s in touch], axis=0)
@@ -336,7 +343,7 @@ def measure_deformability(
                 sensed_forces_n=sensed[i],
                 touch_gap_m=float(gap0[i]),
                 sensed_touch_force_n=float(f0[i]),
-                weight_n=float(rest.ground_force_n[i]),
+                weight_n=float(weight[i]),
                 extent_m=rest.bbox_max_m[i] - rest.bbox_min_m[i],
             )
         )

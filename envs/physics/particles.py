@@ -142,6 +142,8 @@ class ParticleSettings:
     """Time constant of the first-order filter on sensed forces, s (0: raw)."""
     settle_s: float = 0.02
     """Simulated time reset() lets the object settle on the ground, s."""
+    dynamic_settle_s: float = 0.3
+    """Settling time at reset when the static sag cannot be solved (one resting particle)."""
     open_clearance_fraction: float = 0.25
     """reset() opens each palm this fraction of the object's x extent clear of it."""
     max_node_speed_m_s: float = 20.0
@@ -164,6 +166,7 @@ class ParticleSettings:
         _check("palm_damping_ratio", self.palm_damping_ratio, 0.0, 10.0, True)
         _check("force_filter_s", self.force_filter_s, 0.0, 1.0)
         _check("settle_s", self.settle_s, 0.0, 10.0)
+        _check("dynamic_settle_s", self.dynamic_settle_s, 0.0, 10.0)
         _check("open_clearance_fraction", self.open_clearance_fraction, 0.0, 10.0, True)
         _check("max_node_speed_m_s", self.max_node_speed_m_s, 0.0, 1e6, True)
         _check("max_bbox_growth", self.max_bbox_growth, 1.0, 1e3, True)
@@ -665,7 +668,10 @@ class ParticleBackend:
         else:
             self._dt = min(d.dt_ref, _step_bound(d.omega2, d.gamma, self.settings.stability_ratio))
         self._allocate(lattice)
-        self._run(int(math.ceil(self.settings.settle_s / self._dt - _STEP_ROUNDING)))
+        # Without a static sag (an object resting on one particle) it settles dynamically,
+        # which takes longer than trimming the sag's residual.
+        settle = self.settings.settle_s if d.sag is not None else self.settings.dynamic_settle_s
+        self._run(int(math.ceil(settle / self._dt - _STEP_ROUNDING)))
         self._steps = 0
         return self.sensors()
 

@@ -44,6 +44,8 @@ from envs.lattice import Lattice
 # A particle counts as on a flat face when its coordinate lies within this fraction of
 # alpha of the extreme one: it absorbs rounding of the lattice coordinates only.
 _FLAT_TOL = 1e-6
+# A static sag larger than this fraction of alpha is a spurious near-null-mode solution.
+_MAX_SAG_FRACTION = 0.25
 
 
 def assemble_stiffness(lattice: Lattice) -> sp.csr_matrix:
@@ -183,5 +185,10 @@ def ground_sag_m(
         return None
     residual = np.linalg.norm(system @ u - load)
     if residual > _FLAT_TOL * max(np.linalg.norm(load), np.finfo(float).tiny):
+        return None
+    # On one bottom particle the network can turn about it: the solve may then "succeed"
+    # with a huge rotation along that near-null mode (seen: capsules blown up at reset).
+    # A real sag is a small fraction of the spacing.
+    if np.max(np.abs(u)) > _MAX_SAG_FRACTION * lattice.alpha_m:
         return None
     return u.reshape(-1, 3)
