@@ -12,7 +12,7 @@ a busy machine shows its least-disturbed figure. Tables:
    steps/s of the whole batch;
 2. energy drift of the free undamped 5^3 lattice over 10^4 steps for both integrators;
 3. grasp trials/s and seconds per oracle label (``min_grasp_force``, tol 2%) with the
-   default ``TrialSettings``;
+   default ``TrialSettings``, beside PyBullet's trials/s on the same lattice and trial;
 4. with ``--stability``: the sweep that measured ``_MEASURED_STABLE_RATIO`` (squeeze, lift
    and drop at steps beyond the bound until it blows up).
 """
@@ -105,13 +105,28 @@ def energy_drift() -> list[str]:
     return rows
 
 
+def _bullet_trial_rate(lat, trial: TrialSettings) -> float:
+    """PyBullet grasp trials/s on the same lattice and trial, for the side-by-side column."""
+    from envs.physics.bullet import BulletBackend
+
+    be = BulletBackend()
+    try:
+        t0 = time.perf_counter()
+        grasp_trial(be, CUBE, 1.0, "force", trial, lat)
+        return 1.0 / (time.perf_counter() - t0)
+    finally:
+        be.close()
+
+
 def trials_and_labels(repeats: int) -> list[str]:
     trial = TrialSettings()
     rows = [f"{'particles':>9} {'B':>3} {'dt us':>6} {'trial sim s':>11} {'trials/s':>8} "
-            f"{'oracle s':>8} {'trials':>6} {'F* N':>7}"]
+            f"{'oracle s':>8} {'trials':>6} {'F* N':>7} {'PyBullet trials/s':>17} "
+            f"{'speed-up':>8}"]
     print(rows[0], flush=True)
     for alpha in (None, 0.01):
         lat = discretize(CUBE, alpha_m=alpha)
+        bullet_rate = _bullet_trial_rate(lat, trial)
         for b in (1, 8):
             be = ParticleBackend(batch_size=b)
             forces = np.linspace(0.5, 1.5, b)
@@ -126,6 +141,7 @@ def trials_and_labels(repeats: int) -> list[str]:
             rows.append(
                 f"{lat.num_particles:>9d} {b:>3d} {be.dt_s * 1e6:>6.1f} {out[0].sim_time_s:>11.2f}"
                 f" {b / wall:>8.2f} {oracle:>8.2f} {len(res.trials):>6d} {res.force_n:>7.4f}"
+                f" {bullet_rate:>17.2f} {b / wall / bullet_rate:>7.1f}x"
             )
             print(rows[-1], flush=True)
     return rows

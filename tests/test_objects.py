@@ -175,3 +175,13 @@ def test_objects_file(tmp_path):
                     " spring_stiffness_n_per_m: 800}\n")
     with pytest.raises(ValueError, match=r"objects\[0\]: mass_kg"):
         load_objects_file(path)
+
+
+def test_friction_families_vary_friction():
+    rng = np.random.default_rng(0)
+    for name in ("train_friction", "unseen_friction"):
+        fam = ObjectFamily.load(name)
+        mus = [fam.sample(rng).friction for _ in range(50)]
+        assert max(mus) - min(mus) > 0.4
+    assert not set(ObjectFamily.load("train_friction").shapes) & set(
+        ObjectFamily.load("unseen_friction").shapes)
