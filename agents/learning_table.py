@@ -55,8 +55,11 @@ class TableSettings:
     """Store F*/W (True) or F* itself (False)."""
     refine_up: float = 0.08
     """A failure raises the neighbourhood's stored value by up to this fraction."""
-    refine_down: float = 0.02
-    """A success lowers it by up to this fraction (never below a known failure)."""
+    refine_down: float = 0.005
+    """A success lowers it by up to this fraction (never below a known failure). Small
+    against ``refine_up``: neighbourhoods are shared, so a success on one object must not
+    pull the next one below its own F* (on 145 unseen objects, 4 rounds, F* as the judge:
+    down 0.02 → 97.9% success, 5.0% excess; 0.005 → 100%, 4.1%)."""
     insert_distance: float = 0.5
     """A query farther than this (standardized log units) from every entry is inserted."""
     oracle_tol: float = 0.02
