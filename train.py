@@ -26,6 +26,7 @@ import yaml
 from agents.config import TrainConfig, from_dict, load_config, to_dict
 from agents.learning_table import LearningTable
 from agents.oracle_labels import OracleLabel, feasible, label_objects
+from agents.report import save_figure
 from envs.objects import ObjectFamily
 from envs.procedures import atomic_write_text
 from envs.squeeze_lift import SqueezeLiftEnv
@@ -107,14 +108,8 @@ def plot_curves(run: Path, table_rows: list[dict], sb3_csv: Path | None) -> Path
     for ax in axes:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
     out = run / "learning_curve.png"
-    tmp = out.with_suffix(".png.tmp")
-    tmp.write_bytes(buf.getvalue())
-    tmp.replace(out)
+    save_figure(fig, out)
     return out
 
 

@@ -8,6 +8,7 @@ processes and cached on disk by the object's content hash and the physics settin
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from collections.abc import Iterable, Sequence
@@ -69,15 +70,9 @@ def _job_cache(job: LabelJob) -> Path | None:
     if job.cache_dir is None:
         return None
     text = json.dumps({k: repr(v) for k, v in sorted(job.env_kwargs.items())}, sort_keys=True)
-    key = f"{job.spec.content_hash()}-{abs(hash_text(text + repr(job.oracle)))}"
-    return Path(job.cache_dir) / f"label-{key}.json"
-
-
-def hash_text(text: str) -> int:
-    """A process-independent hash (Python's ``hash`` of a str is salted per process)."""
-    import hashlib
-
-    return int(hashlib.sha256(text.encode()).hexdigest()[:15], 16)
+    # sha256, not hash(): Python salts str hashes per process, and workers must agree.
+    digest = hashlib.sha256((text + repr(job.oracle)).encode()).hexdigest()[:16]
+    return Path(job.cache_dir) / f"label-{job.spec.content_hash()}-{digest}.json"
 
 
 def label_one(job: LabelJob) -> OracleLabel:

@@ -14,12 +14,13 @@ from agents.evaluation import METHODS
 from agents.oracle_labels import OracleLabel
 from envs.lattice import discretize
 from envs.objects import ObjectSpec
-from envs.procedures import GraspOutcome, ProbeSettings, atomic_write_text
+from envs.procedures import GraspOutcome, ProbeSettings, atomic_write_bytes, atomic_write_text
 
 # A "fine quasi-static" PyBullet probe: long holds, many readings, so the palms settle.
 _FINE_SETTLE_S = 0.6
 _FINE_SAMPLES = 12
 _FIG5_OBJECTS = 4
+_DPI = 110
 
 
 def ground_truth_deformability(spec: ObjectSpec, env_kwargs: dict[str, Any]) -> float:
@@ -42,16 +43,15 @@ def ground_truth_deformability(spec: ObjectSpec, env_kwargs: dict[str, Any]) -> 
         rig.close()
 
 
-def _save(fig, path: Path) -> str:
+def save_figure(fig, path: Path) -> str:
+    """Lay out, render to PNG and write ``fig`` atomically; close it; return the file name."""
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
     fig.tight_layout()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=_DPI)
     plt.close(fig)
-    tmp = path.with_suffix(".png.tmp")
-    tmp.write_bytes(buf.getvalue())
-    tmp.replace(path)
+    atomic_write_bytes(path, buf.getvalue())
     return path.name
 
 
@@ -86,7 +86,7 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
     ax_err.axhline(0, color="k", lw=0.8)
     ax_err.set(xscale="log", xlabel="true D (N/m)", ylabel="D error (%)",
                title="deformability error")
-    plots["deformability"] = _save(fig, out / "deformability.png")
+    plots["deformability"] = save_figure(fig, out / "deformability.png")
 
     # Command against F* per method.
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
@@ -98,7 +98,7 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
     ax.set(xscale="log", yscale="log", xlabel="oracle F* (N)", ylabel="command (N)",
            title="command against F*")
     ax.legend(fontsize=7)
-    plots["commands"] = _save(fig, out / "commands.png")
+    plots["commands"] = save_figure(fig, out / "commands.png")
 
     # Success and excess per method.
     methods = results["methods"]
@@ -120,7 +120,7 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
     a2.legend(fontsize=8)
     for a in (a1, a2):
         a.tick_params(axis="x", rotation=35, labelsize=7)
-    plots["methods"] = _save(fig, out / "methods.png")
+    plots["methods"] = save_figure(fig, out / "methods.png")
 
     # The recursive refinement curve.
     curve = results["refinement_curve"]
@@ -131,7 +131,7 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
             label="median excess (%)")
     ax.set(xlabel="refinement round on the test stream", title="recursive refinement")
     ax.legend(fontsize=8)
-    plots["refinement"] = _save(fig, out / "refinement.png")
+    plots["refinement"] = save_figure(fig, out / "refinement.png")
 
     md = ["# softgrasp evaluation", "",
           f"Run `{results['run']}` on {results['n_objects']} test objects from"

@@ -20,7 +20,7 @@ import math
 import os
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -121,13 +121,18 @@ def _x_extent(s: Sensors) -> np.ndarray:
     return s.bbox_max_m[:, 0] - s.bbox_min_m[:, 0]
 
 
+def _close_gap(backend: GraspBackend, rest: Sensors, gap_m: np.ndarray, rate_m_s: float) -> float:
+    """Command the palms from ``rest``'s gap to ``gap_m`` at ``rate_m_s``; return the time
+    the slowest copy needs to get there, s."""
+    backend.squeeze_gap(gap_m, rate_m_s)
+    return max(float(np.max(rest.palm_gap_m - gap_m)), 0.0) / rate_m_s
+
+
 def _close_to_touch(backend: GraspBackend, rest: Sensors, rate_m_s: float) -> None:
     """Close the open palms to the object's rest width (its bounding box, as a camera sees
     it) at ``rate_m_s``: the squeeze then starts at contact, whatever the force controller's
     own approach speed."""
-    width0 = _x_extent(rest)
-    backend.squeeze_gap(width0, rate_m_s)
-    backend.advance(max(float(np.max(rest.palm_gap_m - width0)), 0.0) / rate_m_s)
+    backend.advance(_close_gap(backend, rest, _x_extent(rest), rate_m_s))
 
 
 def grasp_trial(
@@ -160,8 +165,7 @@ def grasp_trial(
         backend.squeeze_force(cmd, cfg.squeeze_ramp_s)
         approach_s = cfg.squeeze_ramp_s
     else:
-        backend.squeeze_gap(width0 - 2.0 * cmd, cfg.approach_rate_m_s)
-        approach_s = float(np.max(2.0 * cmd + rest.palm_gap_m - width0)) / cfg.approach_rate_m_s
+        approach_s = _close_gap(backend, rest, width0 - 2.0 * cmd, cfg.approach_rate_m_s)
     readings = _sample(backend, approach_s, cfg.samples) if approach_s > 0 else []
     settle = _sample(backend, cfg.squeeze_settle_s, cfg.samples)
     tail = settle[len(settle) // 2 :]
@@ -278,9 +282,7 @@ def fit_line(x: np.ndarray, f: np.ndarray) -> tuple[float, float, float]:
         return math.inf, float(f.mean()), 0.0
     slope = float(np.dot(xc, f - f.mean())) / denom
     intercept = float(f.mean() - slope * x.mean())
-    ss_res = float(np.sum((f - slope * x - intercept) ** 2))
-    ss_tot = float(np.sum((f - f.mean()) ** 2))
-    return slope, intercept, (1.0 - ss_res / ss_tot) if ss_tot > 0 else 1.0
+    return slope, intercept, _r_squared(f, slope * x + intercept)
 
 
 def fit_through_origin(x: np.ndarray, f: np.ndarray) -> tuple[float, float]:
@@ -290,9 +292,14 @@ def fit_through_origin(x: np.ndarray, f: np.ndarray) -> tuple[float, float]:
     if denom <= 0.0:
         return math.inf, 0.0
     slope = float(np.dot(x, f)) / denom
-    ss_res = float(np.sum((f - slope * x) ** 2))
+    return slope, _r_squared(f, slope * x)
+
+
+def _r_squared(f: np.ndarray, predicted: np.ndarray) -> float:
+    """1 - SS_res / SS_tot about the mean of ``f`` (1 when ``f`` is constant)."""
+    ss_res = float(np.sum((f - predicted) ** 2))
     ss_tot = float(np.sum((f - f.mean()) ** 2))
-    return slope, (1.0 - ss_res / ss_tot) if ss_tot > 0 else 1.0
+    return (1.0 - ss_res / ss_tot) if ss_tot > 0 else 1.0
 
 
 def _hold_force(backend: GraspBackend, force_n: float, cfg: ProbeSettings) -> list[Sensors]:
@@ -465,17 +472,22 @@ def _cache_path(cache_dir: Path, backend: GraspBackend, spec: ObjectSpec, *parts
     return cache_dir / f"{spec.content_hash()}-{digest}.json"
 
 
-def atomic_write_text(path: Path, text: str) -> None:
+def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write via a temporary file in the same folder and rename: never a half-written file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """:func:`atomic_write_bytes` of ``text`` encoded as UTF-8."""
+    atomic_write_bytes(path, text.encode())
 
 
 def _run_batch(backend: GraspBackend, spec: ObjectSpec, forces: list[float],
@@ -516,7 +528,7 @@ def min_grasp_force(
     trial = trial or TrialSettings()
     cfg = settings or OracleSettings()
     if tol is not None:
-        cfg = OracleSettings(cfg.start_fraction, cfg.growth, cfg.max_force_n, tol)
+        cfg = replace(cfg, tol=tol)
     cache = None
     if cache_dir is not None:
         alpha = None if lattice is None else lattice.alpha_m
