@@ -229,9 +229,12 @@ class LearningTable:
         s = self.settings
         q = self._normalize(obs)[0]
         w_query = float(obs[self._weight_idx])
-        idx, dist, w = self._neighbourhood(q)
-        cmd_value = self._to_value(command_n, w_query)
-        if len(self) == 0 or dist[0] > s.insert_distance:
+        # An empty table has no neighbourhood: the first grasp is simply inserted.
+        far = len(self) == 0
+        if not far:
+            idx, dist, w = self._neighbourhood(q)
+            far = dist[0] > s.insert_distance
+        if far:
             if success:
                 self._insert(obs, command_n, palm_travel_m, "refined")
             else:
@@ -243,6 +246,7 @@ class LearningTable:
             lowered = self.value[idx] * (1 - s.refine_down * w)
             self.value[idx] = np.maximum(np.minimum(lowered, self.value[idx]), floor)
             return "lowered"
+        cmd_value = self._to_value(command_n, w_query)
         self.lower[idx] = np.maximum(self.lower[idx], cmd_value * w)
         raised = np.maximum(self.value[idx], cmd_value) * (1 + s.refine_up * w)
         self.value[idx] = np.where(w > 0, raised, self.value[idx])

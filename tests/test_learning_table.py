@@ -139,3 +139,9 @@ def test_mismatched_observations_and_settings_are_refused():
         TableSettings(mode="magic")
     with pytest.raises(ValueError, match="no feasible"):
         LearningTable.build([], NAMES)
+
+
+def test_an_empty_table_takes_its_first_grasp_as_an_entry():
+    table = LearningTable(TableSettings(), NAMES)
+    assert table.update(obs(1.5, 1500.0), 2.0, "success") == "inserted"
+    assert len(table) == 1 and table.retrieve(obs(1.5, 1500.0)).force_n == pytest.approx(2.1)
