@@ -14,7 +14,6 @@ import argparse
 import copy
 import csv
 import io
-import json
 import logging
 import sys
 import time
@@ -24,8 +23,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from agents.config import load_config
-from agents.evaluation import (
+from agents.learning_table import LearningTable
+from envs.files import atomic_write_json, atomic_write_text
+from envs.objects import ObjectFamily, load_objects_file
+from envs.oracle_labels import feasible, label_objects
+from envs.squeeze_lift import SqueezeLiftEnv
+from evaluation.config import load_config
+from evaluation.report import print_summary, write_report
+from evaluation.scoring import (
     METHODS,
     TrialJob,
     coulomb_command_n,
@@ -34,11 +39,6 @@ from agents.evaluation import (
     run_trials,
     score,
 )
-from agents.learning_table import LearningTable
-from agents.oracle_labels import feasible, label_objects
-from agents.report import ground_truth_deformability, print_summary, write_report
-from envs.objects import ObjectFamily, load_objects_file
-from envs.procedures import atomic_write_text
 
 LOG = logging.getLogger("softgrasp.evaluate")
 
@@ -81,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"{args.run} holds no config.yaml: is it a train.py run directory?")
     cfg = load_config(args.run / "config.yaml")
     env_kwargs = cfg.env_kwargs()
+    rig = SqueezeLiftEnv(**env_kwargs).rig_setup
     max_force = cfg.env.max_force_n
     table = LearningTable.load(args.run / "learning_table.json")
     sb3 = None
@@ -126,21 +127,21 @@ def main(argv: list[str] | None = None) -> int:
 
     # -- a real grasp trial with every command (one batched pass per object) ----------------
     names = list(deciders)
-    jobs = [TrialJob(lab.spec, tuple(commands[m][i] for m in names), env_kwargs)
+    jobs = [TrialJob(lab.spec, tuple(commands[m][i] for m in names), rig)
             for i, lab in enumerate(labels)]
     trials = run_trials(jobs, workers=args.workers, progress=progress)
     outcomes = {m: [trials[i][j] for i in range(len(labels))] for j, m in enumerate(names)}
 
     # -- the table refined recursively on the test stream ---------------------------------------
     recursive = copy.deepcopy(table)
-    rec_out, rec_times, curve = recursive_refinement(recursive, labels, env_kwargs,
+    rec_out, rec_times, curve = recursive_refinement(recursive, labels, rig,
                                                      cfg.evaluate.refine_rounds, progress)
     outcomes["table_recursive"], times["table_recursive"] = rec_out, rec_times
     commands["table_recursive"] = [o.command for o in rec_out]
 
     # -- scores and the probe's D error -----------------------------------------------------
     methods = {m: score(outcomes[m], oracle, times[m]) for m in METHODS if m in outcomes}
-    d_true = [ground_truth_deformability(lab.spec, env_kwargs) for lab in labels]
+    d_true = [rig.ground_truth_deformability(lab.spec) for lab in labels]
     d_meas = [float(lab.observation[1]) for lab in labels]
     d_err = np.array([m / t - 1.0 for m, t in zip(d_meas, d_true, strict=True)])
     results = {
@@ -159,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=float))
+    atomic_write_json(out / "results.json", results)
     _write_per_object(out / "per_object.csv", labels, oracle, d_true, outcomes, outside)
     report = write_report(out, results, labels, d_true, commands, oracle, outcomes)
     print_summary(results)

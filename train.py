@@ -23,13 +23,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from agents.config import TrainConfig, from_dict, load_config, to_dict
 from agents.learning_table import LearningTable
-from agents.oracle_labels import OracleLabel, feasible, label_objects
-from agents.report import save_figure
+from envs.files import atomic_write_json, atomic_write_text
 from envs.objects import ObjectFamily
-from envs.procedures import atomic_write_text
+from envs.oracle_labels import OracleLabel, feasible, label_objects
 from envs.squeeze_lift import SqueezeLiftEnv
+from evaluation.config import TrainConfig, from_dict, load_config, to_dict
+from evaluation.report import save_figure
 
 AGENTS = ("table", "sb3")
 # Share of the labels held out to draw the table's learning curve (never used to build it).
@@ -53,10 +53,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="oracle label cache (default: <out>/../oracle_cache)")
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     return p.parse_args(argv)
-
-
-def write_json(path: Path, data: object) -> None:
-    atomic_write_text(path, json.dumps(data, indent=1, default=float))
 
 
 def table_learning_curve(labels: list[OracleLabel], names: tuple[str, ...],
@@ -148,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
                                oracle_batch_size=cfg.oracle.batch_size,
                                oracle=cfg.oracle.settings, cache_dir=cache_dir,
                                progress=not args.no_progress, desc="oracle labels (phase I)")
-        write_json(run / "labels.json", [lab.to_dict() for lab in labels])
+        atomic_write_json(run / "labels.json", [lab.to_dict() for lab in labels])
         n_ok = len(feasible(labels))
         LOG.info("labelled %d objects (%d feasible) in %.1f s", len(labels), n_ok,
                  time.perf_counter() - t0)
@@ -170,10 +166,10 @@ def main(argv: list[str] | None = None) -> int:
         state["finished"] = True
     except KeyboardInterrupt:
         state["interrupted_at_s"] = time.perf_counter() - t0
-        write_json(state_path, state)
+        atomic_write_json(state_path, state)
         LOG.warning("interrupted: checkpoint in %s; continue with --resume", run)
         return 130
-    write_json(state_path, state)
+    atomic_write_json(state_path, state)
     png = plot_curves(run, table_rows, sb3_csv)
     LOG.info("done in %.1f s; results in %s (learning curve %s)", time.perf_counter() - t0,
              run, png)
@@ -205,7 +201,7 @@ def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], ru
         raise
     agent.save(run)
     state["sb3"] = "done"
-    write_json(run / "sb3_summary.json", summary)
+    atomic_write_json(run / "sb3_summary.json", summary)
     LOG.info("SB3 agent (%s, trained on %s) -> %s", settings.algorithm, cfg.env.backend,
              run / "sb3_model.zip")
     return log_dir / "sb3_progress.csv"

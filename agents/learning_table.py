@@ -11,8 +11,8 @@ every entry is inserted as a new one.
 Keys are compared on a log scale, standardized by the training entries (weights and
 stiffnesses span decades). By default the table stores force per unit weight, F*/W: it is
 nearly constant across weights (F* ≈ W(1 + a/g)/(2μ) for a rigid body), so few labels
-cover many weights (design.md: 3.7% median excess from 10 labels against 38% at 30 for the
-raw force).
+cover many weights (docs/measurements.md, 'Design notes': 3.7% median excess from 10
+labels, against 38% at 30 for the raw force).
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.oracle_labels import OracleLabel, feasible
-from envs.objects import check_range
-from envs.procedures import atomic_write_text
+from envs.files import atomic_write_text
+from envs.oracle_labels import OracleLabel, feasible
+from envs.validation import Bounds, check_range
 
 SCHEMA_VERSION = 1
 MODES = ("nearest", "interpolate")
@@ -56,10 +56,9 @@ class TableSettings:
     refine_up: float = 0.08
     """A failure raises the neighbourhood's stored value by up to this fraction."""
     refine_down: float = 0.005
-    """A success lowers it by up to this fraction (never below a known failure). Small
-    against ``refine_up``: neighbourhoods are shared, so a success on one object must not
-    pull the next one below its own F* (on 145 unseen objects, 4 rounds, F* as the judge:
-    down 0.02 → 97.9% success, 5.0% excess; 0.005 → 100%, 4.1%)."""
+    """A success lowers it by up to this fraction (never below a known failure); small
+    against ``refine_up``, as neighbourhoods are shared (docs/measurements.md, 'Refinement
+    step down')."""
     insert_distance: float = 0.5
     """A query farther than this (standardized log units) from every entry is inserted."""
     oracle_tol: float = 0.02
@@ -70,14 +69,14 @@ class TableSettings:
             raise ValueError(f"TableSettings.keys={self.keys!r} must be distinct and non-empty")
         if self.mode not in MODES:
             raise ValueError(f"TableSettings.mode={self.mode!r} is unknown; allowed: {MODES}")
-        check_range("TableSettings.neighbours", self.neighbours, (1, 1000, True, True))
-        check_range("TableSettings.idw_power", self.idw_power, (0.0, 10.0, False, True))
-        check_range("TableSettings.safety_margin", self.safety_margin, (0.0, 1.0, True, True))
-        check_range("TableSettings.refine_up", self.refine_up, (0.0, 1.0, True, True))
-        check_range("TableSettings.refine_down", self.refine_down, (0.0, 1.0, True, False))
+        check_range("TableSettings.neighbours", self.neighbours, Bounds(1, 1000, integer=True))
+        check_range("TableSettings.idw_power", self.idw_power, Bounds(0.0, 10.0, False, True))
+        check_range("TableSettings.safety_margin", self.safety_margin, Bounds(0.0, 1.0, True, True))
+        check_range("TableSettings.refine_up", self.refine_up, Bounds(0.0, 1.0, True, True))
+        check_range("TableSettings.refine_down", self.refine_down, Bounds(0.0, 1.0, True, False))
         check_range("TableSettings.insert_distance", self.insert_distance,
-                    (0.0, math.inf, False, False))
-        check_range("TableSettings.oracle_tol", self.oracle_tol, (0.0, 1.0, True, False))
+                    Bounds(0.0, math.inf, False, False))
+        check_range("TableSettings.oracle_tol", self.oracle_tol, Bounds(0.0, 1.0, True, False))
 
 
 @dataclass(frozen=True)

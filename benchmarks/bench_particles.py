@@ -13,8 +13,12 @@ a busy machine shows its least-disturbed figure. Tables:
 2. energy drift of the free undamped 5^3 lattice over 10^4 steps for both integrators;
 3. grasp trials/s and seconds per oracle label (``min_grasp_force``, tol 2%) with the
    default ``TrialSettings``, beside PyBullet's trials/s on the same lattice and trial;
-4. with ``--stability``: the sweep that measured ``_MEASURED_STABLE_RATIO`` (squeeze, lift
+4. the cost of one kernel call (``step(1)``) and of dispatching the kernel's arguments as
+   named tuples against plain ones (``particle_kernel.plain``);
+5. with ``--stability``: the sweep that measured ``MEASURED_STABLE_RATIO`` (squeeze, lift
    and drop at steps beyond the bound until it blows up).
+
+The numbers these tables gave are in docs/measurements.md, 'Physics backends'.
 """
 
 from __future__ import annotations
@@ -30,12 +34,14 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-import envs.physics.particles as particles  # noqa: E402
+import envs.physics.particle_settings as particle_settings  # noqa: E402
 from envs.lattice import discretize  # noqa: E402
 from envs.objects import ObjectSpec  # noqa: E402
+from envs.oracle import min_grasp_force  # noqa: E402
+from envs.physics import particle_kernel  # noqa: E402
 from envs.physics.base import SimulationDiverged  # noqa: E402
 from envs.physics.particles import ParticleBackend  # noqa: E402
-from envs.procedures import TrialSettings, grasp_trial, min_grasp_force  # noqa: E402
+from envs.trial import TrialSettings, grasp_trial  # noqa: E402
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, friction=0.5)
 DAMPED = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, 0.05, friction=0.5)
@@ -147,10 +153,36 @@ def trials_and_labels(repeats: int) -> list[str]:
     return rows
 
 
+def call_overhead(repeats: int) -> list[str]:
+    """Microseconds per ``step(1)`` (Python side, dispatch and one step) and per kernel
+    dispatch of zero steps with named against plain tuples, 27 particles."""
+    rows = [f"{'B':>3} {'step(1) us':>10} {'named us':>9} {'plain us':>9}"]
+    print(rows[0], flush=True)
+    lat = discretize(CUBE, alpha_m=0.02)
+    calls = 5000
+    for b in (1, 8):
+        be = ParticleBackend(batch_size=b)
+        be.reset(CUBE, lat)
+        clock = particle_kernel.Clock(t0=be.time_s, dt=be.dt_s, n_steps=0, symplectic=True)
+        named = (be._state, be._springs, be._env, be._anchors, be._palms, be._lift,
+                 be._sensing, be._limits, clock)
+        plain = particle_kernel.plain(*named)
+        particle_kernel.run_steps(*named)  # compile the named-tuple signature once
+
+        def per_call(fn) -> float:
+            return _best_rate(lambda: [fn() for _ in range(calls)], repeats) / calls * 1e6
+
+        rows.append(f"{b:>3d} {per_call(lambda be=be: be.step(1)):>10.2f} "
+                    f"{per_call(lambda a=named: particle_kernel.run_steps(*a)):>9.2f} "
+                    f"{per_call(lambda a=plain: particle_kernel.run_steps(*a)):>9.2f}")
+        print(rows[-1], flush=True)
+    return rows
+
+
 def stability_sweep() -> list[str]:
     rows = [f"{'particles':>9} {'mu':>5} {'dt/(T0/10)':>10} {'r':>6} {'r undamped':>10}  outcome"]
     print(rows[0], flush=True)
-    particles._MEASURED_STABLE_RATIO = 10.0  # let the sweep step past the bound
+    particle_settings.MEASURED_STABLE_RATIO = 10.0  # let the sweep step past the bound
     for alpha, mu in ((0.02, 0.0), (0.01, 0.0), (0.01, 0.05), (0.04 / 7, 0.0)):
         spec = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, mu, friction=0.8)
         lat = discretize(spec, alpha_m=alpha)
@@ -190,8 +222,9 @@ def main() -> None:
     rows += ["", "# 2. energy drift, free undamped 5^3 lattice"] + energy_drift()
     rows += ["", "# 3. trials and oracle labels (default TrialSettings)"]
     rows += trials_and_labels(args.repeats)
+    rows += ["", "# 4. per-call cost"] + call_overhead(args.repeats)
     if args.stability:
-        rows += ["", "# 4. stability sweep"] + stability_sweep()
+        rows += ["", "# 5. stability sweep"] + stability_sweep()
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text("\n".join(rows) + "\n")

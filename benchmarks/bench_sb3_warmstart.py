@@ -19,11 +19,12 @@ from dataclasses import replace
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.oracle_labels import OracleLabel, feasible, label_objects
 from agents.sb3_regressor import SB3Regressor, SB3Settings
 from envs.objects import ObjectFamily
-from envs.physics import SimulationDiverged, make_backend
-from envs.procedures import grasp_trial
+from envs.oracle_labels import OracleLabel, feasible, label_objects
+from envs.rig import SimulationDiverged
+from envs.squeeze_lift import SqueezeLiftEnv
+from envs.trial import grasp_trial
 
 
 def _score(agent: SB3Regressor, labels: list[OracleLabel]) -> dict[str, float]:
@@ -35,14 +36,17 @@ def _score(agent: SB3Regressor, labels: list[OracleLabel]) -> dict[str, float]:
 
 
 def _trial_success(agent: SB3Regressor, labels: list[OracleLabel], env_kwargs: dict) -> float:
-    """Real grasp trials at the predicted forces (captures crushing, unlike F >= F*)."""
+    """Real grasp trials at the predicted forces (captures crushing, unlike F >= F*), on the
+    rig of an env built from ``env_kwargs`` (one backend for all objects)."""
     pred = agent.predict_batch(np.stack([lab.observation for lab in labels]))
-    rig = make_backend(env_kwargs["backend"])
+    setup = SqueezeLiftEnv(**env_kwargs).rig_setup
+    rig = setup.make_backend()
     try:
         wins = []
         for lab, f in zip(labels, pred, strict=True):
             try:
-                wins.append(grasp_trial(rig, lab.spec, float(f), "force")[0].success)
+                wins.append(grasp_trial(rig, lab.spec, float(f), "force",
+                                        setup.trial)[0].success)
             except SimulationDiverged:
                 wins.append(False)  # as the env scores it: crushed
     finally:

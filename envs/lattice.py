@@ -37,7 +37,7 @@ DEFAULT_MIN_LAYERS = 3
 # blew up on the ground. 20 particles gives every shape a body, not a star.
 DEFAULT_MIN_PARTICLES = 20
 # Explicit integration of a mass-spring network is only trusted well below the period
-# T0 = sqrt(m/k) (the paper's dt << T0); design.md fixes dt <= T0/10.
+# T0 = sqrt(m/k) (the paper's dt << T0); dt <= T0/10 (docs/measurements.md, 'Design notes').
 EXPLICIT_DT_FRACTION = 0.1
 # Lattice points on the surface count as inside: the tolerance absorbs rounding only.
 _BOUNDARY_TOL = 1e-7

@@ -24,36 +24,16 @@ from typing import Any
 import numpy as np
 import yaml
 
+from envs.validation import NON_NEGATIVE, POSITIVE, Bounds, check_range
+
 SHAPES = ("box", "sphere", "ellipsoid", "cylinder", "capsule", "mesh")
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 OBJECTS_DIR = CONFIG_DIR / "objects"
 
-# Ranges of the validated fields: (low, high, low_inclusive, high_inclusive).
-_FRICTION_RANGE = (0.0, 2.0, False, True)
-_STRAIN_LIMIT_RANGE = (0.0, 0.5, False, True)
-_POSITIVE = (0.0, math.inf, False, False)
-_NON_NEGATIVE = (0.0, math.inf, True, False)
+_FRICTION_RANGE = Bounds(0.0, 2.0, False, True)
+_STRAIN_LIMIT_RANGE = Bounds(0.0, 0.5, False, True)
 # Shapes whose extents are tied: the symmetric axes must agree to this relative tolerance.
 _EXTENT_RTOL = 1e-9
-
-
-def _range_text(bounds: tuple[float, float, bool, bool]) -> str:
-    low, high, low_in, high_in = bounds
-    return f"{'[' if low_in else '('}{low:g}, {high:g}{']' if high_in else ')'}"
-
-
-def check_range(name: str, value: float, bounds: tuple[float, float, bool, bool]) -> None:
-    """Raise ``ValueError`` naming ``name``, ``value`` and the allowed range if out of it."""
-    low, high, low_in, high_in = bounds
-    ok = (
-        isinstance(value, (int, float, np.floating, np.integer))
-        and not isinstance(value, bool)
-        and math.isfinite(float(value))
-        and (value >= low if low_in else value > low)
-        and (value <= high if high_in else value < high)
-    )
-    if not ok:
-        raise ValueError(f"{name}={value!r} is outside the allowed range {_range_text(bounds)}")
 
 
 @functools.lru_cache(maxsize=32)
@@ -103,11 +83,11 @@ class ObjectSpec:
         if size is None or len(size) != 3:
             raise ValueError(f"size_m={self.size_m!r} must be three extents (x, y, z) in metres")
         for axis, extent in zip("xyz", size, strict=True):
-            check_range(f"size_m[{axis}]", extent, _POSITIVE)
+            check_range(f"size_m[{axis}]", extent, POSITIVE)
         object.__setattr__(self, "size_m", tuple(float(s) for s in size))
-        check_range("mass_kg", self.mass_kg, _POSITIVE)
-        check_range("spring_stiffness_n_per_m", self.spring_stiffness_n_per_m, _POSITIVE)
-        check_range("spring_damping_n_s_per_m", self.spring_damping_n_s_per_m, _NON_NEGATIVE)
+        check_range("mass_kg", self.mass_kg, POSITIVE)
+        check_range("spring_stiffness_n_per_m", self.spring_stiffness_n_per_m, POSITIVE)
+        check_range("spring_damping_n_s_per_m", self.spring_damping_n_s_per_m, NON_NEGATIVE)
         check_range("friction", self.friction, _FRICTION_RANGE)
         check_range("strain_limit", self.strain_limit, _STRAIN_LIMIT_RANGE)
         self._check_extents()

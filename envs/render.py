@@ -1,7 +1,7 @@
 """A headless side view (the x–z plane) of the rig for backends without a renderer.
 
-PyBullet draws itself with TinyRenderer; the particle backend has no renderer, so this
-rasterizes its particles, the two palms and the ground with NumPy alone.
+PyBullet draws itself with TinyRenderer; ``ParticleBackend.render_rgb`` draws with this,
+which rasterizes the particles, the two palms and the ground with NumPy alone.
 """
 
 from __future__ import annotations

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -11,16 +12,10 @@ import numpy as np
 from gymnasium import spaces
 
 from envs.objects import ObjectFamily, ObjectSpec
-from envs.physics import BACKENDS, GraspBackend, SimulationDiverged, make_backend
-from envs.procedures import (
-    CONTROL_MODES,
-    ProbeSettings,
-    TrialSettings,
-    grasp_trial,
-    measure_damping,
-    measure_deformability,
-    measure_friction,
-)
+from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
+from envs.probes import ProbeSettings, measure_damping, measure_deformability, measure_friction
+from envs.rig import DEFAULT_BACKEND, RigSetup
+from envs.trial import CONTROL_MODES, TrialSettings, grasp_trial
 
 # Finite observation bounds: far beyond any object the shipped families draw.
 _WEIGHT_MAX_N = 100.0
@@ -31,6 +26,46 @@ _DISPLACEMENT_MAX_M = 0.1
 _FRICTION_MAX = 2.0
 # Probes remembered per env (a few hundred bytes each): a training set fits many times over.
 _PROBE_MEMO_SIZE = 10_000
+
+
+# -- the env's rules, public so that learners and evaluation apply exactly the same ones ----
+def action_to_command(action: Any, command_max: float) -> Any:
+    """Action in [-1, 1] (clipped) → physical command in [0, command_max], N or m.
+
+    Takes a scalar, a NumPy array or a torch tensor (the SB3 agent's pre-training loss
+    differentiates through it).
+    """
+    clipped = action.clamp(-1.0, 1.0) if hasattr(action, "clamp") else np.clip(action, -1.0, 1.0)
+    return (clipped + 1.0) / 2.0 * command_max
+
+
+def command_to_action(command: Any, command_max: float) -> Any:
+    """The inverse of :func:`action_to_command` on [0, command_max]."""
+    return 2.0 * command / command_max - 1.0
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """The reward's weights (see the Rewards table of :class:`SqueezeLiftEnv`)."""
+
+    success_reward: float = 1.0
+    force_cost: float = 0.5
+    failure_penalty: float = -1.0
+    max_force_n: float = 10.0
+    """The force cost is the steady force as a fraction of this."""
+
+
+def grasp_reward(outcome: str, steady_force_n: float,
+                 weights: RewardWeights) -> tuple[float, dict[str, float]]:
+    """The reward of one grasp and its terms (``reward_*``, which sum to it)."""
+    success = outcome == "success"
+    terms = {
+        "reward_success": weights.success_reward if success else 0.0,
+        "reward_force": -weights.force_cost * steady_force_n / weights.max_force_n if success
+        else 0.0,
+        "reward_failure": 0.0 if success else weights.failure_penalty,
+    }
+    return float(sum(terms.values())), terms
 
 
 class SqueezeLiftEnv(gym.Env):
@@ -85,9 +120,12 @@ class SqueezeLiftEnv(gym.Env):
     noise-free probe of every object it has probed and reuses it when the object returns.
 
     ## Episode End
-    ``terminated`` is True after the one grasp; ``truncated`` is always False (registered
-    with ``max_episode_steps=1``). If the simulation diverges the grasp counts as crushed
-    and ``info["error"]`` holds the message.
+    ``terminated`` is True after the one grasp. The env itself returns ``truncated=False``;
+    made with ``gym.make`` (registered with ``max_episode_steps=1``) the ``TimeLimit``
+    wrapper reports ``truncated=True`` on the same step, so ``terminated`` is what marks a
+    real end (SB3 bootstraps only on a truncation without termination, so never here). If
+    the simulation diverges the grasp counts as crushed and ``info["error"]`` holds the
+    message.
 
     ## Info (after ``step``)
     | Key | Meaning |
@@ -134,7 +172,7 @@ class SqueezeLiftEnv(gym.Env):
 
     def __init__(
         self,
-        backend: str = "bullet",
+        backend: str = DEFAULT_BACKEND,
         control_mode: str = "force",
         object_family: str | ObjectFamily | Sequence[ObjectSpec] = "train",
         max_force_n: float = 10.0,
@@ -182,6 +220,10 @@ class SqueezeLiftEnv(gym.Env):
         self.backend_kwargs = dict(backend_kwargs or {})
         self.trial_settings = trial_settings or TrialSettings()
         self._probe = ProbeSettings(forces_n=self.probe_forces_n)
+        self.rig_setup = RigSetup(self.backend, self.backend_kwargs, self.trial_settings,
+                                  self._probe)
+        self.reward_weights = RewardWeights(self.success_reward, self.force_cost,
+                                            self.failure_penalty, self.max_force_n)
         self._sampler = _make_sampler(object_family)
         p = len(self.probe_forces_n)
         self.observation_names: tuple[str, ...] = (
@@ -261,9 +303,7 @@ class SqueezeLiftEnv(gym.Env):
                 raise ValueError(f"action must have shape (1,), got {np.shape(action)}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action={action!r} is not finite")
-        level = (float(np.clip(a[0], -1.0, 1.0)) + 1.0) / 2.0
-        top = self.max_force_n if self.control_mode == "force" else self.max_travel_m
-        command = level * top
+        command = float(action_to_command(float(a[0]), self.command_max))
         info: dict[str, Any] = {}
         try:
             (res,) = grasp_trial(self._backend(), self._spec, command, self.control_mode,
@@ -275,21 +315,11 @@ class SqueezeLiftEnv(gym.Env):
             outcome, steady = "crushed", self.max_force_n
             info.update(palm_travel_m=0.0, lift_height_m=0.0, max_strain=math.inf,
                         error=str(exc))
-        reward, terms = self._reward(outcome, steady)
+        reward, terms = grasp_reward(outcome, steady, self.reward_weights)
         info.update(outcome=outcome, command=command, steady_force_n=steady,
                     object=self._spec.to_dict(), **terms)
         self._ready = False
         return self._obs.copy(), reward, True, False, info
-
-    def _reward(self, outcome: str, steady_force_n: float) -> tuple[float, dict[str, float]]:
-        success = outcome == "success"
-        terms = {
-            "reward_success": self.success_reward if success else 0.0,
-            "reward_force": -self.force_cost * steady_force_n / self.max_force_n if success
-            else 0.0,
-            "reward_failure": 0.0 if success else self.failure_penalty,
-        }
-        return float(sum(terms.values())), terms
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -297,12 +327,12 @@ class SqueezeLiftEnv(gym.Env):
         rig = self._backend()
         if self._spec is None:
             raise RuntimeError("render() needs an object: call env.reset() first")
-        draw = getattr(rig, "render_rgb", None)
-        if draw is not None:
-            return draw()
-        from envs.render import render_side_view
+        return rig.render_rgb()
 
-        return render_side_view(rig.positions_m()[0], rig.sensors())
+    @property
+    def command_max(self) -> float:
+        """The command at action +1: ``max_force_n`` (N) or ``max_travel_m`` (m)."""
+        return self.max_force_n if self.control_mode == "force" else self.max_travel_m
 
     def close(self) -> None:
         if self._rig is not None:
@@ -312,10 +342,8 @@ class SqueezeLiftEnv(gym.Env):
     # -- helpers ----------------------------------------------------------------------------
     def _backend(self) -> GraspBackend:
         if self._rig is None:
-            kwargs = dict(self.backend_kwargs)
-            if self.render_mode == "human":
-                kwargs["gui"] = True
-            self._rig = make_backend(self.backend, **kwargs)
+            extra = {"gui": True} if self.render_mode == "human" else {}
+            self._rig = self.rig_setup.make_backend(**extra)
         return self._rig
 
     def __getstate__(self) -> dict[str, Any]:

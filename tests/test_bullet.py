@@ -13,6 +13,7 @@ import pytest
 
 from envs.lattice import discretize
 from envs.objects import ObjectSpec
+from envs.physics import backend_supports_batching, make_backend
 from envs.physics.base import GRAVITY_M_S2, GraspBackend, SimulationDiverged, lift_profile
 from envs.physics.bullet import (
     BulletBackend,
@@ -51,6 +52,22 @@ def _mean_last(values: np.ndarray, times: np.ndarray, window_s: float) -> np.nda
 def test_implements_protocol(backend: BulletBackend) -> None:
     assert isinstance(backend, GraspBackend)
     assert backend.batch_size == 1
+    assert not BulletBackend.supports_batching and not backend_supports_batching("bullet")
+
+
+def test_batch_size_other_than_one_is_refused() -> None:
+    with pytest.raises(ValueError, match="batch_size=8.*one copy"):
+        make_backend("bullet", batch_size=8)
+    with make_backend("bullet", batch_size=1) as b:
+        assert b.batch_size == 1
+
+
+def test_positions_have_one_batch_row(backend: BulletBackend) -> None:
+    lat = discretize(CUBE, alpha_m=ALPHA_M)
+    s = backend.reset(CUBE, lat)
+    pos = backend.positions_m()
+    assert pos.shape == (1, lat.num_particles, 3)
+    np.testing.assert_allclose(pos.min(axis=1), s.bbox_min_m)
 
 
 def test_force_mode_holds_commanded_force(backend: BulletBackend) -> None:
@@ -81,10 +98,10 @@ def test_explicit_dt_above_bound_is_refused_before_stepping() -> None:
     stiff = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 2000.0)
     lat = discretize(stiff, alpha_m=ALPHA_M)
     with BulletBackend(dt_s=1.0 / 240.0) as b:
-        with pytest.raises(ValueError, match="largest stable dt is") as info:
+        with pytest.raises(ValueError, match=r"dt_s=.* exceeds the stable bound .* r_max=") as info:
             b.reset(stiff, lat)
         assert b.time_s == 0.0
-        bound = float(str(info.value).rsplit("largest stable dt is ", 1)[1].split()[0])
+        bound = float(str(info.value).split("stable bound ", 1)[1].split()[0])
         r = bound * math.sqrt(lat.spring_stiffness_n_per_m / lat.particle_mass_kg)
         assert r == pytest.approx(max_stable_ratio(damping_ratio(lat)), rel=1e-3)
 
@@ -103,7 +120,7 @@ def test_injected_blow_up_is_caught_within_50_ms() -> None:
     lat = discretize(CUBE, alpha_m=ALPHA_M)
     omega = math.sqrt(lat.spring_stiffness_n_per_m / lat.particle_mass_kg)
     with BulletBackend() as b:
-        # Forcing r = 3 (design.md: r >= 1.4 blew up within 15 ms) past the refusal.
+        # Forcing r = 3 (docs/measurements.md, 'Design notes': r >= 1.4 blew up) past the refusal.
         b._unchecked_dt_s = 3.0 / omega
         with pytest.raises(SimulationDiverged) as info:
             b.reset(CUBE, lat)
@@ -120,7 +137,7 @@ def test_injected_blow_up_is_caught_within_50_ms() -> None:
 )
 def test_divergence_detectors(backend: BulletBackend, shift: float, cause: str) -> None:
     backend.reset(CUBE, discretize(CUBE, alpha_m=ALPHA_M))
-    pts = backend.node_positions()
+    pts = backend.positions_m()[0]
     pts[0] += shift
     with pytest.raises(SimulationDiverged, match=cause):
         backend._check_divergence(pts)
@@ -129,7 +146,7 @@ def test_divergence_detectors(backend: BulletBackend, shift: float, cause: str) 
 def test_bbox_growth_detector(backend: BulletBackend) -> None:
     backend.reset(CUBE, discretize(CUBE, alpha_m=ALPHA_M))
     backend._last_check_step -= 10**6  # a long interval, so the speed check stays quiet
-    pts = backend.node_positions() * 2.0
+    pts = backend.positions_m()[0] * 2.0
     with pytest.raises(SimulationDiverged, match="bounding box"):
         backend._check_divergence(pts)
 
@@ -138,7 +155,7 @@ def test_palm_range_detector(backend: BulletBackend) -> None:
     backend.reset(CUBE, discretize(CUBE, alpha_m=ALPHA_M))
     backend.client.resetJointState(backend.rig_id, 1, 0.05)  # palm 0 past the middle
     with pytest.raises(SimulationDiverged, match="palms"):
-        backend._check_divergence(backend.node_positions())
+        backend._check_divergence(backend.positions_m()[0])
 
 
 def test_friction_product_is_spec_friction() -> None:
@@ -224,6 +241,9 @@ def test_settings_are_validated() -> None:
         BulletSettings(check_interval_s=0.1)
     with pytest.raises(ValueError, match="stability_margin"):
         BulletSettings(stability_margin=1.5)
+    with pytest.raises(ValueError, match="max_node_speed_m_s"):
+        BulletSettings(max_node_speed_m_s=0.0)
+    assert BulletSettings(force_filter_tau_s=0.0).force_filter_tau_s == 0.0  # 0 reads raw
 
 
 def test_commands_need_reset() -> None:
@@ -247,7 +267,7 @@ _TRIAL_SCRIPT = textwrap.dedent(
         b.advance(0.2)
         b.lift_to(0.02, 0.1)
         b.advance(0.15)
-        arrays = dict(b.records, nodes=b.node_positions())
+        arrays = dict(b.records, nodes=b.positions_m())
     np.savez(sys.argv[1], **arrays)
     """
 )

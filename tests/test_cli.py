@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from agents.evaluation import METHODS, wilson_interval
 from envs.objects import OBJECTS_DIR
+from evaluation.scoring import METHODS, wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = """

@@ -7,13 +7,10 @@ import pytest
 from scipy.stats import spearmanr
 
 from envs.objects import ObjectSpec
+from envs.oracle import coulomb_force_n, min_grasp_force
 from envs.physics import make_backend
-from envs.procedures import (
-    TrialSettings,
-    coulomb_force_n,
-    measure_deformability,
-    min_grasp_force,
-)
+from envs.probes import measure_deformability
+from envs.trial import TrialSettings
 
 # A stiff, light cube: the rigid limit in which F* is the Coulomb force m (g + a_max) / (2 mu).
 STIFF = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 2000.0, 0.05, friction=0.5)
@@ -44,7 +41,8 @@ def test_bullet_deformability_is_linear_and_scales_with_k(bullet):
 def test_bullet_oracle_is_the_coulomb_force_for_a_stiff_light_cube(bullet):
     trial = TrialSettings()
     res = min_grasp_force(bullet, STIFF, tol=0.02, trial=trial)
-    truth = coulomb_force_n(STIFF, trial.lift_peak_accel_m_s2())
+    truth = coulomb_force_n(STIFF.friction, mass_kg=STIFF.mass_kg,
+                            accel_m_s2=trial.lift_peak_accel_m_s2())
     assert res.feasible
     assert res.force_n == pytest.approx(truth, rel=0.05)
 

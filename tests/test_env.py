@@ -12,8 +12,8 @@ import pytest
 
 import envs
 from envs.objects import ObjectSpec
-from envs.procedures import TrialSettings
 from envs.squeeze_lift import SqueezeLiftEnv
+from envs.trial import OUTCOMES, TrialSettings
 
 # Small, quick objects: a few dozen lattice nodes each.
 OBJECTS = [
@@ -202,15 +202,20 @@ def test_rgb_array_shows_palms_and_object(backend):
 
 
 def test_async_vector_env_runs_20_episodes():
+    # Gymnasium 1.x's default NEXT_STEP autoreset spends every other step resetting a
+    # one-step episode: 20 steps of 2 envs end exactly 20 episodes, each with an outcome.
     vec = gym.make_vec(envs.ENV_ID, num_envs=2, vectorization_mode="async",
                        backend="particles", object_family=OBJECTS, trial_settings=QUICK_TRIAL)
     vec.reset(seed=0)
-    episodes = 0
-    while episodes < 20:
-        _, _, term, trunc, _ = vec.step(np.zeros((2, 1), dtype=np.float32))
-        episodes += int(np.sum(term | trunc))
+    episodes, outcomes = 0, []
+    for _ in range(20):
+        _, reward, term, _, info = vec.step(np.zeros((2, 1), dtype=np.float32))
+        episodes += int(np.sum(term))
+        outcomes += list(info["outcome"][term]) if np.any(term) else []
+        assert np.all(np.isfinite(reward))
     vec.close()
-    assert episodes >= 20
+    assert episodes == 20
+    assert len(outcomes) == 20 and set(outcomes) <= set(OUTCOMES)
 
 
 def test_sb3_subproc_vec_env_runs_20_episodes():
@@ -219,9 +224,10 @@ def test_sb3_subproc_vec_env_runs_20_episodes():
     vec = SubprocVecEnv([lambda: quick_env() for _ in range(2)])
     vec.seed(0)
     vec.reset()
-    done = 0
-    while done < 20:
-        *_, dones, _ = vec.step(np.zeros((2, 1), dtype=np.float32))
-        done += int(dones.sum())
+    outcomes = []
+    for _ in range(10):  # SB3 resets in the same step: every step ends both episodes
+        *_, dones, infos = vec.step(np.zeros((2, 1), dtype=np.float32))
+        assert dones.all()
+        outcomes += [info["outcome"] for info in infos]
     vec.close()
-    assert done >= 20
+    assert len(outcomes) == 20 and set(outcomes) <= set(OUTCOMES)

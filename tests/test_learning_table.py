@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from agents.learning_table import LearningTable, TableSettings
-from agents.oracle_labels import OracleLabel
 from envs.objects import ObjectSpec
+from envs.oracle_labels import OracleLabel
 
 NAMES = ("weight_n", "deformability_n_per_m", "damping_n_s_per_m", "extent_x_m",
          "extent_y_m", "extent_z_m", "probe_force_0_n", "probe_compression_m")

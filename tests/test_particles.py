@@ -2,17 +2,23 @@
 
 from __future__ import annotations
 
+import inspect
 import math
+import re
 
 import numpy as np
 import pytest
 
 from envs.lattice import SPRING_SETS, Lattice, discretize
 from envs.objects import ObjectSpec
+from envs.oracle import min_grasp_force
+from envs.physics import particle_kernel
 from envs.physics.base import GraspBackend, SimulationDiverged, lift_peak_accel_m_s2
 from envs.physics.particles import ParticleBackend, ParticleSettings
 from envs.physics.stiffness import plate_contact_sets, static_stiffness_n_per_m
-from envs.procedures import TrialSettings, measure_deformability, min_grasp_force
+from envs.probes import measure_deformability
+from envs.render import render_side_view
+from envs.trial import TrialSettings
 
 K = 500.0
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, K, spring_damping_n_s_per_m=0.05,
@@ -160,6 +166,33 @@ def test_kelvin_element_matches_the_damped_oscillator():
 # -- the rig --------------------------------------------------------------------------------
 def test_backend_satisfies_the_protocol():
     assert isinstance(ParticleBackend(), GraspBackend)
+    assert ParticleBackend.supports_batching
+
+
+def test_kernel_unpacks_each_named_tuple_in_field_order():
+    # run_steps takes plain tuples (fast dispatch) and unpacks them by position into locals
+    # named after the fields: the unpack line of each argument must list its fields.
+    source = inspect.getsource(particle_kernel.run_steps.py_func)
+    params = list(inspect.signature(particle_kernel.run_steps.py_func).parameters)
+    assert params == list(particle_kernel.RUN_STEPS_ARGS)
+    for arg, tuple_type in particle_kernel.RUN_STEPS_ARGS.items():
+        m = re.search(rf"^\s+([\w\s,]+?) = \(?\s*{arg}\s*\)?$", source, flags=re.M)
+        assert m, arg
+        names = tuple(n.strip() for n in m.group(1).split(","))
+        assert names == tuple_type._fields, arg
+
+
+def test_render_rgb_is_the_side_view_of_copy_0():
+    lat = discretize(CUBE, alpha_m=0.02)
+    be = ParticleBackend(batch_size=2)
+    be.reset(CUBE, lat)
+    be.squeeze_gap(np.array([0.039, 0.045]), 0.2)
+    be.advance(0.05)
+    rgb = be.render_rgb(160, 120)
+    assert rgb.shape == (120, 160, 3) and rgb.dtype == np.uint8
+    np.testing.assert_array_equal(rgb, render_side_view(be.positions_m()[0], be.sensors(),
+                                                        160, 120))
+    assert be.render_rgb().shape == (240, 320, 3)
 
 
 def test_rest_on_ground_reads_the_weight_and_force_mode_reaches_the_command():
@@ -274,7 +307,8 @@ def test_divergence_is_caught_within_50_ms():
     [
         ({"stability_ratio": 1.96}, "stability_ratio"),
         ({"contact_damping_ratio": -0.1}, "contact_damping_ratio"),
-        ({"force_filter_s": math.nan}, "force_filter_s"),
+        ({"force_filter_tau_s": math.nan}, "force_filter_tau_s"),
+        ({"max_bbox_growth": 1.0}, "max_bbox_growth"),
         ({"ground_friction": 3.0}, "ground_friction"),
     ],
 )

@@ -8,19 +8,17 @@ import numpy as np
 import pytest
 
 from envs.objects import ObjectSpec
+from envs.oracle import OracleSettings, coulomb_force_n, min_grasp_force
 from envs.physics.base import GRAVITY_M_S2, lift_peak_accel_m_s2
-from envs.procedures import (
-    OracleSettings,
+from envs.probes import (
     ProbeSettings,
-    TrialSettings,
     fit_line,
     fit_through_origin,
-    grasp_trial,
     measure_damping,
     measure_deformability,
     measure_friction,
-    min_grasp_force,
 )
+from envs.trial import TrialSettings, grasp_trial
 from tests.analytic_rig import AnalyticRig
 
 SPEC = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, friction=0.5)
@@ -129,19 +127,14 @@ def test_infeasible_object_is_flagged():
     assert not res.feasible and math.isinf(res.force_n)
 
 
-def test_oracle_cache_round_trip(tmp_path):
-    first = min_grasp_force(AnalyticRig(800.0), SPEC, cache_dir=tmp_path)
-    files = list(tmp_path.glob("*.json"))
-    assert len(files) == 1 and files[0].name.startswith(SPEC.content_hash())
-
-    class Refuses(AnalyticRig):
-        def reset(self, spec, lattice=None):
-            raise AssertionError("the cached label should have been used")
-
-    again = min_grasp_force(Refuses(800.0), SPEC, cache_dir=tmp_path)
-    assert again == first
-    other = min_grasp_force(AnalyticRig(800.0), SPEC, cache_dir=tmp_path, tol=0.05)
-    assert other.force_n != first.force_n or len(list(tmp_path.glob("*.json"))) == 2
+def test_coulomb_force_from_mass_equals_from_weight():
+    a = TRIAL.lift_peak_accel_m_s2()
+    from_mass = coulomb_force_n(0.5, mass_kg=0.1, accel_m_s2=a)
+    from_weight = coulomb_force_n(0.5, weight_n=0.1 * GRAVITY_M_S2, accel_m_s2=a)
+    assert from_mass == pytest.approx(coulomb_truth(SPEC), rel=1e-12)
+    assert from_weight == pytest.approx(from_mass, rel=1e-12)
+    with pytest.raises(ValueError, match="exactly one"):
+        coulomb_force_n(0.5, mass_kg=0.1, weight_n=1.0)
 
 
 @pytest.mark.parametrize(

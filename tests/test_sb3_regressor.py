@@ -1,5 +1,6 @@
-"""SB3Regressor: settings validation, warm start, tiny fits of each algorithm, save/load,
-interrupt and resume. Real particle-backend envs on small, quick objects."""
+"""SB3Regressor: settings validation, the env's command and reward rules, warm start, tiny
+fits of each algorithm, save/load, interrupt and resume. Real particle-backend envs on small,
+quick objects."""
 
 from __future__ import annotations
 
@@ -10,9 +11,11 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.oracle_labels import OracleLabel, label_objects
+from agents import sb3_warm_start
+from agents.sb3_envs import TrainingInfo, log_features
 from agents.sb3_regressor import (
     META_FILE,
     MODEL_FILE,
@@ -21,12 +24,14 @@ from agents.sb3_regressor import (
     VECNORMALIZE_FILE,
     SB3Regressor,
     SB3Settings,
-    TrainingInfo,
-    log_features,
 )
+from agents.sb3_warm_start import prefill_transitions, relative_loss
 from envs.objects import ObjectSpec
-from envs.physics import SimulationDiverged
-from envs.procedures import OracleSettings, TrialSettings
+from envs.oracle import OracleSettings
+from envs.oracle_labels import OracleLabel, label_objects
+from envs.rig import SimulationDiverged
+from envs.squeeze_lift import RewardWeights, action_to_command, command_to_action, grasp_reward
+from envs.trial import GraspOutcome, TrialSettings
 
 # Heavy-ish, soft-ish small boxes: few lattice nodes and a large stable time step.
 SPECS = [
@@ -111,6 +116,109 @@ def test_predict_before_fit_says_what_to_do():
     agent = SB3Regressor(SB3Settings(), ENV_KWARGS)
     with pytest.raises(RuntimeError, match="call fit"):
         agent.predict(np.ones(len(agent.observation_names), dtype=np.float32))
+
+
+def test_predict_maps_actions_with_the_envs_rule(labels, monkeypatch):
+    """predict_batch turns the policy's action into a command exactly as the env does."""
+    agent = SB3Regressor(SB3Settings(**{**TINY, "total_timesteps": 0, "pretrain_epochs": 1,
+                                        "prefill": "none"}), ENV_KWARGS)
+    agent.fit(labels, progress=False)
+    actions = np.array([[-2.0], [-1.0], [-0.3], [0.0], [0.7], [1.0]], dtype=np.float32)
+    monkeypatch.setattr(agent.model, "predict", lambda obs, deterministic: (actions, None))
+    got = agent.predict_batch(_observations(labels))
+    want = action_to_command(actions[:, 0].astype(np.float64), agent.command_max)
+    np.testing.assert_array_equal(got, want)
+    assert agent.command_max == ENV_KWARGS["max_force_n"]
+    assert got[0] == 0.0 and got[-1] == ENV_KWARGS["max_force_n"]
+
+
+def test_pretraining_loss_uses_the_envs_action_rule():
+    action = th.tensor([-1.5, -0.5, 0.0, 0.4, 1.2])
+    target = th.tensor([1.0, 2.0, 3.0, 4.0, 5.0])
+    command = action_to_command(action, 10.0)
+    expected = th.mean(((command - target) / target) ** 2)
+    assert th.equal(relative_loss(action, target, 10.0), expected)
+
+
+def _label(spec: ObjectSpec, force_n: float) -> OracleLabel:
+    return OracleLabel(spec, np.ones(4, np.float32), force_n, 0.001, True, True, 7)
+
+
+def test_label_prefill_rewards_are_the_envs_reward():
+    weights = RewardWeights(success_reward=1.0, force_cost=0.7, failure_penalty=-2.0,
+                            max_force_n=10.0)
+    settings = SB3Settings(prefill="labels")
+    labels = [_label(SPECS[0], 2.0), _label(SPECS[1], 8.0)]  # 8 N x 1.3 clips at 10 N
+    feats = np.arange(8, dtype=np.float32).reshape(2, 4)
+    obs, actions, rewards = prefill_transitions(labels, feats, settings, None, weights, 10.0)
+    factors = np.asarray(settings.prefill_force_factors)
+    forces = np.concatenate([np.clip(lab.force_n * factors, 0.0, 10.0) for lab in labels])
+    outcomes = ["success" if f >= lab.force_n else "slipped"
+                for lab in labels for f in np.clip(lab.force_n * factors, 0.0, 10.0)]
+    assert {"success", "slipped"} <= set(outcomes)
+    want = np.array([grasp_reward(o, f, weights)[0] for o, f in zip(outcomes, forces,
+                                                                    strict=True)])
+    np.testing.assert_array_equal(rewards, want.astype(np.float32))
+    np.testing.assert_array_equal(actions[:, 0],
+                                  command_to_action(forces, 10.0).astype(np.float32))
+    np.testing.assert_array_equal(obs, np.repeat(feats, len(factors), axis=0))
+
+
+class _FakeBackend:
+    batch_size = 3
+    closed = False
+
+    def close(self) -> None:
+        self.closed = True
+
+
+class _FakeRig:
+    """Duck-typed RigSetup: records the batch size asked for, hands out one backend."""
+
+    trial = TrialSettings()
+
+    def __init__(self) -> None:
+        self.backend = _FakeBackend()
+        self.asked: list[int] = []
+
+    def make_backend(self, batch_size: int = 1) -> _FakeBackend:
+        self.asked.append(batch_size)
+        return self.backend
+
+
+def test_trial_prefill_rewards_are_the_envs_reward(monkeypatch):
+    """Real-trial pre-fill: one backend for all labels, chunks of its batch size, the env's
+    reward for every outcome; a label whose trials diverge is skipped."""
+    weights = RewardWeights(force_cost=0.5, failure_penalty=-1.0, max_force_n=10.0)
+    cycle = ["success", "crushed", "slipped", "dropped"]
+    calls = []
+
+    def fake_trial(backend, spec, commands, control_mode, trial):
+        calls.append((spec, np.array(commands), control_mode, trial))
+        if spec is SPECS[1]:
+            raise SimulationDiverged(0.01, "blew up")
+        return [GraspOutcome(cycle[(len(calls) + i) % 4], float(c), control_mode, 0.9 * c,
+                             0.001, 0.05, 0.1, 0.0, 1.0) for i, c in enumerate(commands)]
+
+    monkeypatch.setattr(sb3_warm_start, "grasp_trial", fake_trial)
+    rig = _FakeRig()
+    settings = SB3Settings()
+    labels = [_label(SPECS[0], 2.0), _label(SPECS[1], 3.0), _label(SPECS[2], 4.0)]
+    feats = np.zeros((3, 4), np.float32)
+    _, actions, rewards = prefill_transitions(labels, feats, settings, rig, weights, 10.0)
+    n = len(settings.prefill_force_factors)
+    assert rig.asked == [n] and rig.backend.closed
+    assert [c[0] for c in calls] == [SPECS[0]] * 3 + [SPECS[1]] + [SPECS[2]] * 3
+    assert all(c[2] == "force" and c[3] is rig.trial for c in calls)
+    assert len(rewards) == 2 * n  # the diverged label is skipped
+    want = []
+    for k, (spec, commands, *_rest) in enumerate(calls):
+        if spec is SPECS[1]:
+            continue
+        want += [grasp_reward(cycle[(k + 1 + i) % 4], 0.9 * c, weights)[0]
+                 for i, c in enumerate(commands)]
+    np.testing.assert_array_equal(rewards, np.array(want).astype(np.float32))
+    assert (rewards > 0).any() and (rewards == -1.0).any()
 
 
 def test_warm_start_alone_fits_the_labels(labels):

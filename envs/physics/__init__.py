@@ -8,21 +8,39 @@ from envs.physics.base import GraspBackend, Sensors, SimulationDiverged
 
 BACKENDS = ("bullet", "particles")
 
-__all__ = ["BACKENDS", "GraspBackend", "Sensors", "SimulationDiverged", "make_backend"]
+__all__ = [
+    "BACKENDS",
+    "GraspBackend",
+    "Sensors",
+    "SimulationDiverged",
+    "backend_class",
+    "backend_supports_batching",
+    "make_backend",
+]
+
+
+def backend_class(name: str) -> type:
+    """The class of backend ``name``, imported on first use: PyBullet is not loaded for a
+    particle-only run, numba is not compiled for a PyBullet-only one."""
+    if name == "bullet":
+        from envs.physics.bullet import BulletBackend
+
+        return BulletBackend
+    if name == "particles":
+        from envs.physics.particles import ParticleBackend
+
+        return ParticleBackend
+    raise ValueError(f"backend={name!r} is unknown; allowed: {BACKENDS}")
+
+
+def backend_supports_batching(name: str) -> bool:
+    """Whether backend ``name`` simulates more than one copy at once (``batch_size`` > 1)."""
+    return bool(backend_class(name).supports_batching)
 
 
 def make_backend(name: str, **kwargs: Any) -> GraspBackend:
     """``make_backend("bullet")`` or ``make_backend("particles", batch_size=8)``.
 
-    Backends import lazily: PyBullet is not loaded for a particle-only run, numba is not
-    compiled for a PyBullet-only one.
+    Every backend takes ``batch_size``; one that does not batch refuses any but 1.
     """
-    if name == "bullet":
-        from envs.physics.bullet import BulletBackend
-
-        return BulletBackend(**kwargs)
-    if name == "particles":
-        from envs.physics.particles import ParticleBackend
-
-        return ParticleBackend(**kwargs)
-    raise ValueError(f"backend={name!r} is unknown; allowed: {BACKENDS}")
+    return backend_class(name)(**kwargs)

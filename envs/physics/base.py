@@ -1,27 +1,47 @@
 """What every physics backend offers the procedures: a two-palm squeeze-and-lift rig.
 
-The procedures (``envs/procedures.py``) are written against :class:`GraspBackend` only, so
-PyBullet's soft body (``bullet.py``) and the paper's own particle system (``particles.py``)
-run them unchanged. A backend simulates ``batch_size`` independent copies of one object
-(PyBullet: always 1); every command takes a scalar or one value per copy, every sensor
-returns one row per copy.
+The procedures are written against :class:`GraspBackend` only, so PyBullet's soft body
+(``bullet.py``) and the paper's own particle system (``particles.py``) run them unchanged.
+A backend simulates ``batch_size`` independent copies of one object (PyBullet: always 1,
+``supports_batching`` says which); every command takes a scalar or one value per copy,
+every sensor returns one row per copy.
 
 Frame: palms squeeze along x (palm 0 on the -x side, palm 1 on +x), the lift raises along z,
 the object rests on the ground at z = 0, centred on x = y = 0, as ``Lattice`` places it.
+
+Besides the protocol, this module holds what both backends compute the same way: the
+timestep choice and its refusal (:func:`choose_dt_s`), the step count of a duration
+(:func:`step_count`), the lift's minimum-jerk profile and its velocity, the force filter's
+coefficient (:func:`filter_coefficient`), and the settings both backends share
+(:data:`SHARED_SETTING_BOUNDS`, :class:`DivergenceLimits`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from envs.lattice import Lattice
 from envs.objects import ObjectSpec
+from envs.validation import Bounds, validate_fields
 
 GRAVITY_M_S2 = 9.81
+# Steps of a duration are ceil(duration / dt - STEP_ROUNDING): a duration of whole steps
+# is not rounded up by one more step because of floating-point noise in the division.
+STEP_ROUNDING = 1e-9
+
+SHARED_SETTING_BOUNDS: dict[str, Bounds] = {
+    "force_filter_tau_s": Bounds(0.0, 1.0),
+    "settle_s": Bounds(0.0, 10.0),
+    "max_node_speed_m_s": Bounds(0.0, 1e6, low_inclusive=False),
+    "max_bbox_growth": Bounds(1.0, 1e3, low_inclusive=False),
+}
+"""Allowed ranges of the settings every backend's settings class carries, by the same name:
+``force_filter_tau_s`` (time constant of the sensed-force filter, s; 0 reads raw),
+``settle_s`` (simulated settling at reset, s) and the :class:`DivergenceLimits` fields."""
 
 
 class SimulationDiverged(RuntimeError):
@@ -31,6 +51,20 @@ class SimulationDiverged(RuntimeError):
         super().__init__(f"simulation diverged at t={time_s:.4f} s: {cause}")
         self.time_s = time_s
         self.cause = cause
+
+
+@dataclass(frozen=True)
+class DivergenceLimits:
+    """When a backend declares a blow-up (:class:`SimulationDiverged`)."""
+
+    max_node_speed_m_s: float
+    """A node (particle) faster than this, m/s."""
+    max_bbox_growth: float
+    """A bounding-box extent above this multiple of its start."""
+
+    def __post_init__(self) -> None:
+        validate_fields(self, {name: SHARED_SETTING_BOUNDS[name]
+                               for name in ("max_node_speed_m_s", "max_bbox_growth")})
 
 
 @dataclass(frozen=True)
@@ -75,7 +109,14 @@ class Sensors:
 
 @runtime_checkable
 class GraspBackend(Protocol):
-    """The rig as the procedures drive it. Methods raise ``SimulationDiverged`` on blow-up."""
+    """The rig as the procedures drive it. Methods raise ``SimulationDiverged`` on blow-up.
+
+    A backend class is built as ``Backend(batch_size=B, **settings)``; one that cannot
+    batch (``supports_batching`` False) refuses any ``batch_size`` but 1.
+    """
+
+    supports_batching: ClassVar[bool]
+    """Whether the class simulates more than one copy at once."""
 
     @property
     def batch_size(self) -> int: ...
@@ -116,7 +157,51 @@ class GraspBackend(Protocol):
 
     def sensors(self) -> Sensors: ...
 
+    def positions_m(self) -> np.ndarray:
+        """(B, N, 3) node (particle) positions in lattice order, m (a copy)."""
+        ...
+
+    def render_rgb(self, width: int = 320, height: int = 240) -> np.ndarray:
+        """A (height, width, 3) uint8 picture of copy 0: object, palms and ground."""
+        ...
+
+    def cache_key(self) -> str:
+        """Everything besides the object that changes results (backend, timestep rule,
+        settings, library versions): result caches key on it with the object's spec."""
+        ...
+
     def close(self) -> None: ...
+
+
+def choose_dt_s(
+    requested_dt_s: float | None, stable_dt_s: float, default_dt_s: float, detail: str = ""
+) -> float:
+    """The step a backend runs one object at: ``default_dt_s`` when none was requested,
+    else the requested step, which must not exceed ``stable_dt_s``.
+
+    Raises ``ValueError`` naming the requested step and the stable bound; ``detail`` (the
+    backend's own explanation of the bound) goes in parentheses after the bound.
+    """
+    if requested_dt_s is None:
+        return float(default_dt_s)
+    if requested_dt_s > stable_dt_s:
+        why = f" ({detail})" if detail else ""
+        raise ValueError(
+            f"dt_s={requested_dt_s:g} exceeds the stable bound {stable_dt_s:.6g} s{why};"
+            " use a smaller dt_s or None"
+        )
+    return float(requested_dt_s)
+
+
+def step_count(duration_s: float, dt_s: float) -> int:
+    """Whole steps that cover ``duration_s``: ceil(duration / dt - ``STEP_ROUNDING``)."""
+    return int(math.ceil(duration_s / dt_s - STEP_ROUNDING))
+
+
+def filter_coefficient(dt_s: float, tau_s: float) -> float:
+    """Per-step gain a of the first-order filter y += a (x - y) with time constant
+    ``tau_s``: min(1, dt / tau), and 1 (the raw reading) for tau = 0."""
+    return 1.0 if tau_s == 0.0 else min(1.0, dt_s / tau_s)
 
 
 def lift_profile(t_s: np.ndarray | float, height_m: float, duration_s: float) -> np.ndarray:
@@ -124,6 +209,22 @@ def lift_profile(t_s: np.ndarray | float, height_m: float, duration_s: float) ->
     acceleration at both ends, so the only inertial load is the profile's own."""
     s = np.clip(np.asarray(t_s, dtype=float) / duration_s, 0.0, 1.0)
     return height_m * (10 * s**3 - 15 * s**4 + 6 * s**5)
+
+
+def lift_velocity_at_phase(s: float, height_m: float, duration_s: float) -> float:
+    """Velocity of :func:`lift_profile` at phase s = t / duration in [0, 1]:
+    h / T * 30 s^2 (1 - s)^2.
+
+    Plain arithmetic, so it takes floats or arrays and numba compiles it as it is: the
+    particle kernel inlines this very function.
+    """
+    return height_m / duration_s * 30.0 * s * s * (1.0 - s) * (1.0 - s)
+
+
+def lift_velocity(t_s: np.ndarray | float, height_m: float, duration_s: float) -> np.ndarray:
+    """d/dt of :func:`lift_profile`, m/s (zero before the start and after the end)."""
+    s = np.clip(np.asarray(t_s, dtype=float) / duration_s, 0.0, 1.0)
+    return lift_velocity_at_phase(s, height_m, duration_s)
 
 
 def lift_peak_accel_m_s2(height_m: float, duration_s: float) -> float:

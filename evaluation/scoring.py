@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 
 from agents.learning_table import LearningTable
-from agents.oracle_labels import OracleLabel
-from agents.parallel import map_jobs
 from envs.objects import ObjectSpec
-from envs.physics import make_backend
-from envs.physics.base import GRAVITY_M_S2
-from envs.procedures import GraspOutcome, TrialSettings, grasp_trial
+from envs.oracle import coulomb_force_n
+from envs.oracle_labels import OracleLabel
+from envs.parallel import map_jobs
+from envs.rig import RigSetup
+from envs.trial import GraspOutcome, TrialSettings
 
 Z_95 = 1.959963984540054  # two-sided 95% normal quantile
 METHODS = ("table_nearest", "table_interpolated", "table_recursive", "sb3",
@@ -42,8 +42,10 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
 
 
 def coulomb_command_n(weight_n: float, trial: TrialSettings, nominal_friction: float) -> float:
-    """The rigid two-palm estimate from weight alone: W (1 + a_max / g) / (2 mu_nominal)."""
-    return weight_n * (1.0 + trial.lift_peak_accel_m_s2() / GRAVITY_M_S2) / (2 * nominal_friction)
+    """The Coulomb baseline: the rigid two-palm estimate from the measured weight and an
+    assumed friction, W (1 + a_max / g) / (2 mu_nominal)."""
+    return coulomb_force_n(nominal_friction, weight_n=weight_n,
+                           accel_m_s2=trial.lift_peak_accel_m_s2())
 
 
 @dataclass(frozen=True)
@@ -52,26 +54,12 @@ class TrialJob:
 
     spec: ObjectSpec
     commands_n: tuple[float, ...]
-    env_kwargs: dict[str, Any]
+    rig: RigSetup
 
 
 def run_trial_job(job: TrialJob) -> list[GraspOutcome]:
     """Try every command of ``job`` on its object: one batched pass where the backend can."""
-    backend = job.env_kwargs.get("backend", "particles")
-    trial = job.env_kwargs.get("trial_settings") or TrialSettings()
-    extra = dict(job.env_kwargs.get("backend_kwargs") or {})
-    cmds = np.asarray(job.commands_n, dtype=float)
-    if backend == "particles":
-        rig = make_backend(backend, batch_size=len(cmds), **extra)
-        try:
-            return grasp_trial(rig, job.spec, cmds, "force", trial)
-        finally:
-            rig.close()
-    rig = make_backend(backend, **extra)
-    try:
-        return [grasp_trial(rig, job.spec, c, "force", trial)[0] for c in cmds]
-    finally:
-        rig.close()
+    return job.rig.grasp_trials(job.spec, job.commands_n, "force")
 
 
 def run_trials(jobs: Sequence[TrialJob], workers: int = 1, progress: bool = True,
@@ -103,7 +91,7 @@ def score(outcomes: Sequence[GraspOutcome], oracle_n: Sequence[float],
 def recursive_refinement(
     table: LearningTable,
     labels: Sequence[OracleLabel],
-    env_kwargs: dict[str, Any],
+    rig: RigSetup,
     rounds: int,
     progress: bool = True,
 ) -> tuple[list[GraspOutcome], list[float], list[dict[str, Any]]]:
@@ -126,7 +114,7 @@ def recursive_refinement(
                 t0 = time.perf_counter()
                 cmd = table.retrieve(lab.observation).force_n
                 times.append(time.perf_counter() - t0)
-                (res,) = run_trial_job(TrialJob(lab.spec, (cmd,), env_kwargs))
+                (res,) = rig.grasp_trials(lab.spec, (cmd,))
                 outcomes.append(res)
                 if r < rounds:
                     table.update(lab.observation, cmd, res.outcome, res.palm_travel_m)

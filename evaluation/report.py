@@ -10,37 +10,13 @@ from typing import Any
 
 import numpy as np
 
-from agents.evaluation import METHODS
-from agents.oracle_labels import OracleLabel
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.procedures import GraspOutcome, ProbeSettings, atomic_write_bytes, atomic_write_text
+from envs.files import atomic_write_bytes, atomic_write_text
+from envs.oracle_labels import OracleLabel
+from envs.trial import GraspOutcome
+from evaluation.scoring import METHODS
 
-# A "fine quasi-static" PyBullet probe: long holds, many readings, so the palms settle.
-_FINE_SETTLE_S = 0.6
-_FINE_SAMPLES = 12
 _FIG5_OBJECTS = 4
 _DPI = 110
-
-
-def ground_truth_deformability(spec: ObjectSpec, env_kwargs: dict[str, Any]) -> float:
-    """D the probe should have measured: the particle lattice's exact static stiffness, or
-    for PyBullet a fine quasi-static probe (there is no exact solve of Bullet's model)."""
-    if env_kwargs.get("backend", "particles") == "particles":
-        from envs.physics.stiffness import static_stiffness_n_per_m
-
-        return float(static_stiffness_n_per_m(discretize(spec)))
-    from envs.physics import make_backend
-    from envs.procedures import measure_deformability
-
-    probe = ProbeSettings(forces_n=tuple(env_kwargs.get("probe_forces_n",
-                                                        ProbeSettings().forces_n)),
-                          settle_s=_FINE_SETTLE_S, samples=_FINE_SAMPLES)
-    rig = make_backend("bullet")
-    try:
-        return float(measure_deformability(rig, spec, probe)[0].deformability_n_per_m)
-    finally:
-        rig.close()
 
 
 def save_figure(fig, path: Path) -> str:

@@ -18,11 +18,17 @@ from typing import Any
 
 import numpy as np
 
-from agents.parallel import map_jobs
+from envs.files import atomic_write_json
 from envs.objects import ObjectSpec
-from envs.physics import make_backend
-from envs.procedures import OracleSettings, atomic_write_text, min_grasp_force
+from envs.oracle import OracleSettings
+from envs.parallel import map_jobs
+from envs.rig import RigSetup
 from envs.squeeze_lift import SqueezeLiftEnv
+
+LABEL_REVISION = 1
+"""Bumped whenever the trial's or the oracle's logic changes what a label holds."""
+# Env arguments that cannot change a label: the object is given, nothing is drawn.
+_KEY_IGNORES = ("object_family", "render_mode")
 
 
 @dataclass(frozen=True)
@@ -66,41 +72,45 @@ class LabelJob:
     cache_dir: str | None
 
 
-def _job_cache(job: LabelJob) -> Path | None:
+def label_cache_key(spec: ObjectSpec, env_kwargs: dict[str, Any], rig: RigSetup,
+                    oracle: OracleSettings, batch_size: int) -> str:
+    """The one oracle label cache's key: the object, the backend's own ``cache_key()``,
+    the env arguments that shape the probe (trial and probe settings among them), the
+    oracle's settings and its batch size. sha256, not hash(): Python salts str hashes per
+    process, and workers must agree."""
+    env_part = {k: repr(v) for k, v in sorted(env_kwargs.items()) if k not in _KEY_IGNORES}
+    text = json.dumps([LABEL_REVISION, spec.content_hash(), rig.cache_key(), env_part,
+                       repr(rig.trial), repr(rig.probe), repr(oracle), int(batch_size)],
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _cache_path(job: LabelJob, rig: RigSetup) -> Path | None:
     if job.cache_dir is None:
         return None
-    text = json.dumps({k: repr(v) for k, v in sorted(job.env_kwargs.items())}, sort_keys=True)
-    # sha256, not hash(): Python salts str hashes per process, and workers must agree.
-    digest = hashlib.sha256((text + repr(job.oracle)).encode()).hexdigest()[:16]
-    return Path(job.cache_dir) / f"label-{job.spec.content_hash()}-{digest}.json"
+    key = label_cache_key(job.spec, job.env_kwargs, rig, job.oracle, job.oracle_batch_size)
+    return Path(job.cache_dir) / f"label-{job.spec.content_hash()}-{key}.json"
 
 
 def label_one(job: LabelJob) -> OracleLabel:
     """Probe the object in the env, then run the oracle on a (batched) backend."""
-    cache = _job_cache(job)
-    if cache is not None and cache.is_file():
-        return OracleLabel.from_dict(json.loads(cache.read_text()))
     env = SqueezeLiftEnv(**job.env_kwargs)
     try:
+        cache = _cache_path(job, env.rig_setup)
+        if cache is not None and cache.is_file():
+            return OracleLabel.from_dict(json.loads(cache.read_text()))
         try:
             obs, info = env.reset(seed=0, options={"object": job.spec})
         except RuntimeError as exc:  # the probe diverged: no label, but say why
             return OracleLabel(job.spec, np.zeros(env.observation_space.shape, np.float32),
                                math.inf, 0.0, False, True, 0, {"error": str(exc)})
-        kwargs = dict(env.backend_kwargs)
-        if env.backend == "particles":
-            kwargs["batch_size"] = job.oracle_batch_size
-        rig = make_backend(env.backend, **kwargs)
-        try:
-            res = min_grasp_force(rig, job.spec, trial=env.trial_settings, settings=job.oracle)
-        finally:
-            rig.close()
+        res = env.rig_setup.min_grasp_force(job.spec, job.oracle, job.oracle_batch_size)
     finally:
         env.close()
     label = OracleLabel(job.spec, obs, res.force_n, res.palm_travel_m if res.feasible else 0.0,
                         res.feasible, res.monotone, len(res.trials), info["probe"])
     if cache is not None:
-        atomic_write_text(cache, json.dumps(label.to_dict(), default=float))
+        atomic_write_json(cache, label.to_dict(), indent=None)
     return label
 
 

@@ -18,8 +18,9 @@ from typing import Any
 import yaml
 
 from agents.learning_table import TableSettings
-from envs.objects import check_range
-from envs.procedures import OracleSettings, TrialSettings
+from envs.oracle import OracleSettings
+from envs.trial import TrialSettings
+from envs.validation import Bounds, check_range
 
 
 @dataclass(frozen=True)
@@ -53,8 +54,8 @@ class OracleConfig:
     settings: OracleSettings = field(default_factory=OracleSettings)
     """Bracketing and bisection of the iterative lifting."""
     batch_size: int = 1
-    """Forces tried per pass on the particle backend (1 measured fastest: bisection needs
-    7 trials where an 8-way multisection needs 24 at only ~2x the throughput)."""
+    """Forces tried per pass where the backend batches (1 was fastest: docs/measurements.md,
+    'Oracle batch size')."""
 
 
 @dataclass(frozen=True)
@@ -90,11 +91,12 @@ class TrainConfig:
     evaluate: EvalConfig = field(default_factory=EvalConfig)
 
     def __post_init__(self) -> None:
-        check_range("seed", self.seed, (0, 2**32 - 1, True, True))
-        check_range("n_train_objects", self.n_train_objects, (1, 10**6, True, True))
-        check_range("oracle.batch_size", self.oracle.batch_size, (1, 1024, True, True))
-        check_range("evaluate.n_objects", self.evaluate.n_objects, (1, 10**6, True, True))
-        check_range("evaluate.refine_rounds", self.evaluate.refine_rounds, (0, 1000, True, True))
+        check_range("seed", self.seed, Bounds(0, 2**32 - 1, integer=True))
+        check_range("n_train_objects", self.n_train_objects, Bounds(1, 10**6, integer=True))
+        check_range("oracle.batch_size", self.oracle.batch_size, Bounds(1, 1024, integer=True))
+        check_range("evaluate.n_objects", self.evaluate.n_objects, Bounds(1, 10**6, integer=True))
+        check_range("evaluate.refine_rounds", self.evaluate.refine_rounds,
+                    Bounds(0, 1000, integer=True))
 
     def env_kwargs(self) -> dict[str, Any]:
         """SqueezeLiftEnv constructor arguments."""

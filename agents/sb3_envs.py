@@ -1,0 +1,206 @@
+"""The SB3 agent's training envs: observation features, the training wrappers, the vec-env,
+the progress callback, and the JSON form of the env kwargs saved with a model.
+
+Module level on purpose: ``SubprocVecEnv`` pickles the env factory into spawned workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import logging
+import math
+import os
+import time
+from collections import deque
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+from envs.objects import ObjectFamily, ObjectSpec
+from envs.rig import SimulationDiverged
+from envs.squeeze_lift import SqueezeLiftEnv
+from envs.trial import TrialSettings
+
+logger = logging.getLogger(__name__)
+
+PROGRESS_FILE = "sb3_progress.csv"
+PROGRESS_COLUMNS = ("timesteps", "episodes", "mean_reward", "success_rate", "mean_command",
+                    "wall_s")
+
+# log(x + floor): the floor keeps a zero reading (e.g. damping on a backend without it)
+# finite; it lies far below every measured quantity's resolution.
+_LOG_FLOOR = 1e-6
+# Episodes over which the training progress (reward, success) is averaged.
+_PROGRESS_WINDOW = 100
+# Objects redrawn in a row before a diverging probe is taken as a broken setup.
+_MAX_RESET_REDRAWS = 10
+
+
+# -- observation features and env construction -------------------------------------------
+def log_features(observations: np.ndarray) -> np.ndarray:
+    """The fixed transform the networks see: log(x + 1e-6), float32, any shape."""
+    x = np.asarray(observations, dtype=np.float64)
+    return np.log(np.maximum(x, 0.0) + _LOG_FLOOR).astype(np.float32)
+
+
+class LogFeatures(gym.ObservationWrapper):
+    """Observation wrapper applying :func:`log_features` (saved implicitly: it is code)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        box = env.observation_space
+        self.observation_space = spaces.Box(log_features(box.low), log_features(box.high),
+                                            dtype=np.float32)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        return log_features(observation)
+
+
+class TrainingInfo(gym.Wrapper):
+    """Adds ``info["is_success"]`` (SB3 logs rollout/success_rate from it) and redraws the
+    object when its probe diverges, so one unstable object cannot end a training run."""
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if options and "object" in options:
+            return self.env.reset(seed=seed, options=options)  # a chosen object: no redraw
+        for attempt in range(_MAX_RESET_REDRAWS):
+            try:
+                obs, info = self.env.reset(seed=seed if attempt == 0 else None, options=options)
+            except RuntimeError as exc:
+                if not isinstance(exc.__cause__, SimulationDiverged):
+                    raise
+                logger.warning("redrawing the training object: %s", exc)
+                continue
+            info["redraws"] = attempt
+            return obs, info
+        raise RuntimeError(f"{_MAX_RESET_REDRAWS} objects in a row diverged in the probe;"
+                           " check the backend settings")
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["is_success"] = info.get("outcome") == "success"
+        return obs, reward, terminated, truncated, info
+
+
+def make_training_env(env_kwargs: dict[str, Any], use_log_features: bool) -> gym.Env:
+    """One training env: SqueezeLiftEnv → TrainingInfo → (log features) → Monitor."""
+    env: gym.Env = TrainingInfo(SqueezeLiftEnv(**env_kwargs))
+    if use_log_features:
+        env = LogFeatures(env)
+    return Monitor(env)
+
+
+def make_vec_env(env_kwargs: dict[str, Any], n_envs: int, use_log_features: bool) -> VecEnv:
+    """``n_envs`` training envs: in-process for one, else spawned SubprocVecEnv workers."""
+    factory = partial(make_training_env, dict(env_kwargs), use_log_features)
+    if n_envs == 1:
+        return DummyVecEnv([factory])
+    # spawn: numba and PyBullet state must not be forked mid-flight (as in oracle_labels).
+    return SubprocVecEnv([factory] * n_envs, start_method="spawn")
+
+
+# -- progress ---------------------------------------------------------------------------
+class ProgressCallback(BaseCallback):
+    """Tracks the last episodes' reward, success and command; writes sb3_progress.csv."""
+
+    def __init__(self, path: Path | None, interval: int) -> None:
+        super().__init__()
+        self.path = path
+        self.interval = interval
+        self.rewards: deque[float] = deque(maxlen=_PROGRESS_WINDOW)
+        self.successes: deque[float] = deque(maxlen=_PROGRESS_WINDOW)
+        self.commands: deque[float] = deque(maxlen=_PROGRESS_WINDOW)
+        self.episodes = 0
+        self._next_row = 0
+        self._t0 = time.perf_counter()
+
+    def _on_training_start(self) -> None:
+        self._t0 = time.perf_counter()
+        self._next_row = self.num_timesteps + self.interval
+        if self.path is not None and not self.path.exists():
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with self.path.open("w", newline="") as fh:
+                csv.writer(fh).writerow(PROGRESS_COLUMNS)
+
+    def _on_step(self) -> bool:
+        for done, info, reward in zip(self.locals["dones"], self.locals["infos"],
+                                      self.locals["rewards"], strict=True):
+            if done:
+                self.episodes += 1
+                self.rewards.append(float(reward))
+                self.successes.append(float(info.get("outcome") == "success"))
+                self.commands.append(float(info.get("command", math.nan)))
+        if self.num_timesteps >= self._next_row:
+            self._write_row()
+            self._next_row = self.num_timesteps + self.interval
+        return True
+
+    def _on_training_end(self) -> None:
+        self._write_row()
+
+    def summary(self) -> dict[str, float]:
+        def mean(values: deque[float]) -> float:
+            return float(np.mean(values)) if values else math.nan
+
+        return {"mean_reward": mean(self.rewards), "success_rate": mean(self.successes),
+                "mean_command": mean(self.commands)}
+
+    def _write_row(self) -> None:
+        s = self.summary()
+        self.logger.record("softgrasp/success_rate", s["success_rate"])
+        self.logger.record("softgrasp/mean_command", s["mean_command"])
+        if self.path is None:
+            return
+        row = [self.num_timesteps, self.episodes, s["mean_reward"], s["success_rate"],
+               s["mean_command"], round(time.perf_counter() - self._t0, 3)]
+        with self.path.open("a", newline="") as fh:
+            csv.writer(fh).writerow(row)
+
+
+# -- the env kwargs saved with a model ---------------------------------------------------
+def env_kwargs_to_json(env_kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    """JSON form of the env kwargs (specs and trial settings tagged); names of those dropped."""
+    out: dict[str, Any] = {}
+    dropped: list[str] = []
+    for key, value in env_kwargs.items():
+        if isinstance(value, TrialSettings):
+            out[key] = {"__trial_settings__": dataclasses.asdict(value)}
+        elif isinstance(value, ObjectFamily):
+            out[key] = value.name  # a shipped family reloads by name; a custom one may not
+        elif isinstance(value, os.PathLike):
+            out[key] = os.fspath(value)
+        elif (isinstance(value, (list, tuple)) and value
+              and all(isinstance(v, ObjectSpec) for v in value)):
+            out[key] = {"__object_specs__": [v.to_dict() for v in value]}
+        else:
+            if isinstance(value, tuple):
+                value = list(value)
+            try:
+                json.dumps(value)
+            except (TypeError, ValueError):
+                dropped.append(key)
+                continue
+            out[key] = value
+    return out, dropped
+
+
+def env_kwargs_from_json(data: dict[str, Any]) -> dict[str, Any]:
+    """The inverse of :func:`env_kwargs_to_json` (dropped kwargs stay dropped)."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and "__trial_settings__" in value:
+            out[key] = TrialSettings(**value["__trial_settings__"])
+        elif isinstance(value, dict) and "__object_specs__" in value:
+            out[key] = [ObjectSpec.from_dict(d) for d in value["__object_specs__"]]
+        else:
+            out[key] = value
+    return out

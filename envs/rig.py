@@ -1,0 +1,119 @@
+"""The two-palm rig as every consumer builds it: one setup object, one place that makes a
+backend.
+
+:class:`RigSetup` holds the backend's name and constructor arguments with the trial and
+probe settings. The env, the oracle labels, the evaluation trials and the SB3 pre-fill all
+get their backend from it (or from the env, which holds one), so none of them imports
+``envs.physics`` or decides on its own whether a backend batches.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from envs.lattice import discretize
+from envs.objects import ObjectSpec
+from envs.oracle import OracleResult, OracleSettings, min_grasp_force
+from envs.physics import (
+    BACKENDS,
+    GraspBackend,
+    SimulationDiverged,
+    backend_supports_batching,
+    make_backend,
+)
+from envs.probes import ProbeSettings, measure_deformability
+from envs.trial import CONTROL_MODES, GraspOutcome, TrialSettings, grasp_trial
+from envs.validation import check_choice
+
+__all__ = ["DEFAULT_BACKEND", "RigSetup", "SimulationDiverged"]
+
+DEFAULT_BACKEND = "bullet"
+"""The env's backend when none is named: the design card's PyBullet soft body."""
+
+# A "fine quasi-static" PyBullet probe for Bullet's ground-truth D: long holds, many
+# readings, so the palms settle (Bullet's spring network has no exact static solve here).
+_FINE_SETTLE_S = 0.6
+_FINE_SAMPLES = 12
+
+
+@dataclass(frozen=True)
+class RigSetup:
+    """Backend name and arguments, and the settings of the trial and the probe."""
+
+    backend: str = DEFAULT_BACKEND
+    """"bullet" (PyBullet soft body) or "particles" (the paper's particle system)."""
+    backend_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Passed to the backend's constructor (never ``batch_size``: the setup chooses it)."""
+    trial: TrialSettings = field(default_factory=TrialSettings)
+    probe: ProbeSettings = field(default_factory=ProbeSettings)
+
+    def __post_init__(self) -> None:
+        check_choice("backend", self.backend, BACKENDS)
+        if "batch_size" in self.backend_kwargs:
+            raise ValueError("backend_kwargs must not set batch_size: RigSetup.make_backend"
+                             " chooses it (one copy per command where the backend batches)")
+
+    @property
+    def supports_batching(self) -> bool:
+        """Whether one backend pass can try several commands (asked of the backend)."""
+        return backend_supports_batching(self.backend)
+
+    def make_backend(self, batch_size: int = 1, **extra: Any) -> GraspBackend:
+        """A new backend; ``batch_size`` copies where it batches, else one (loop instead)."""
+        kwargs = {**self.backend_kwargs, **extra}
+        if self.supports_batching:
+            kwargs["batch_size"] = batch_size
+        return make_backend(self.backend, **kwargs)
+
+    def cache_key(self) -> str:
+        """Everything besides the object that changes a backend's results."""
+        rig = self.make_backend()
+        try:
+            return rig.cache_key()
+        finally:
+            rig.close()
+
+    def grasp_trials(self, spec: ObjectSpec, commands: Sequence[float],
+                     control_mode: str = "force") -> list[GraspOutcome]:
+        """One grasp trial per command: one batched pass where the backend batches."""
+        check_choice("control_mode", control_mode, CONTROL_MODES)
+        cmds = np.asarray(commands, dtype=float)
+        if self.supports_batching:
+            rig = self.make_backend(batch_size=len(cmds))
+            try:
+                return grasp_trial(rig, spec, cmds, control_mode, self.trial)
+            finally:
+                rig.close()
+        rig = self.make_backend()
+        try:
+            return [grasp_trial(rig, spec, c, control_mode, self.trial)[0] for c in cmds]
+        finally:
+            rig.close()
+
+    def min_grasp_force(self, spec: ObjectSpec, settings: OracleSettings,
+                        batch_size: int = 1) -> OracleResult:
+        """The oracle's F* on a backend of ``batch_size`` copies (where it batches)."""
+        rig = self.make_backend(batch_size=batch_size)
+        try:
+            return min_grasp_force(rig, spec, trial=self.trial, settings=settings)
+        finally:
+            rig.close()
+
+    def ground_truth_deformability(self, spec: ObjectSpec) -> float:
+        """D the probe should measure: the particle lattice's exact static stiffness, or for
+        PyBullet a fine quasi-static probe."""
+        if self.backend == "particles":
+            from envs.physics.stiffness import static_stiffness_n_per_m
+
+            return float(static_stiffness_n_per_m(discretize(spec)))
+        probe = ProbeSettings(forces_n=self.probe.forces_n, settle_s=_FINE_SETTLE_S,
+                              samples=_FINE_SAMPLES)
+        rig = self.make_backend()
+        try:
+            return float(measure_deformability(rig, spec, probe)[0].deformability_n_per_m)
+        finally:
+            rig.close()

@@ -1,0 +1,77 @@
+"""One way to check a setting: a range type, a range check, a choice check.
+
+Every dataclass of settings validates its fields here, so a bad value fails at
+construction with one message shape: the field's name, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Mapping
+from typing import Any, NamedTuple
+
+import numpy as np
+
+
+class Bounds(NamedTuple):
+    """An interval of allowed numbers; ``integer`` also refuses non-integral values."""
+
+    low: float
+    high: float
+    low_inclusive: bool = True
+    high_inclusive: bool = True
+    integer: bool = False
+
+    def text(self) -> str:
+        """The interval as mathematicians write it, e.g. ``(0, inf)`` or ``[1, 1000]``."""
+        lo = "[" if self.low_inclusive else "("
+        hi = "]" if self.high_inclusive else ")"
+        return f"{lo}{self.low:g}, {self.high:g}{hi}"
+
+
+POSITIVE = Bounds(0.0, math.inf, False, False)
+NON_NEGATIVE = Bounds(0.0, math.inf, True, False)
+FRACTION = Bounds(0.0, 1.0, False, False)
+"""Open (0, 1)."""
+
+
+def is_number(value: Any) -> bool:
+    """A finite int or float (numpy scalars included), never a bool."""
+    return (
+        isinstance(value, (int, float, np.integer, np.floating))
+        and not isinstance(value, (bool, np.bool_))
+        and math.isfinite(float(value))
+    )
+
+
+def check_range(name: str, value: Any, bounds: Bounds | tuple) -> None:
+    """Raise ``ValueError`` naming ``name``, ``value`` and the allowed range if out of it."""
+    b = Bounds(*bounds)
+    ok = (
+        is_number(value)
+        and (value >= b.low if b.low_inclusive else value > b.low)
+        and (value <= b.high if b.high_inclusive else value < b.high)
+    )
+    if ok and b.integer:
+        ok = isinstance(value, (int, np.integer))
+    if not ok:
+        kind = "an integer" if b.integer else "a number"
+        raise ValueError(f"{name}={value!r} is outside the allowed range {b.text()}"
+                         + (f" (must be {kind})" if not is_number(value) or b.integer else ""))
+
+
+def check_choice(name: str, value: Any, allowed: Collection[Any]) -> None:
+    """Raise ``ValueError`` unless ``value`` is one of ``allowed``."""
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is unknown; allowed: {tuple(allowed)}")
+
+
+def check_bool(name: str, value: Any) -> None:
+    if not isinstance(value, bool):
+        raise ValueError(f"{name}={value!r} must be a bool (true or false)")
+
+
+def validate_fields(obj: object, bounds: Mapping[str, Bounds | tuple]) -> None:
+    """:func:`check_range` of each named field of ``obj``, named ``Class.field``."""
+    for name, rng in bounds.items():
+        check_range(f"{type(obj).__name__}.{name}", getattr(obj, name), rng)

@@ -1,0 +1,1 @@
+"""Scoring, reports and experiment settings: everything around the learners, none of them."""
