@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import argparse
 import copy
-import csv
-import io
+import json
 import logging
+import math
 import sys
 import time
 from dataclasses import replace
@@ -24,16 +24,24 @@ import numpy as np
 import yaml
 
 from agents.learning_table import LearningTable
-from envs.files import atomic_write_json, atomic_write_text
+from envs.files import atomic_write_json
 from envs.objects import ObjectFamily, load_objects_file
-from envs.oracle_labels import feasible, label_objects
+from envs.oracle_labels import OracleLabel, feasible, label_objects
 from envs.squeeze_lift import SqueezeLiftEnv
+from evaluation.baselines import (
+    coulomb_command_n,
+    fos_command_n,
+    training_force_ratio,
+    weight_ratio_command_n,
+)
 from evaluation.config import load_config
+from evaluation.provenance import PROVENANCE_FILE, provenance
 from evaluation.report import print_summary, write_report
+from evaluation.results import SCHEMA_VERSION, object_counts, probe_error_summary, write_per_object
 from evaluation.scoring import (
     METHODS,
+    PREQUENTIAL,
     TrialJob,
-    coulomb_command_n,
     decide,
     recursive_refinement,
     run_trials,
@@ -84,23 +92,33 @@ def main(argv: list[str] | None = None) -> int:
     rig = SqueezeLiftEnv(**env_kwargs).rig_setup
     max_force = cfg.env.max_force_n
     table = LearningTable.load(args.run / "learning_table.json")
-    sb3 = None
+    train_labels = [OracleLabel.from_dict(d)
+                    for d in json.loads((args.run / "labels.json").read_text())]
+    sb3, skipped = None, {}
     if (args.run / "sb3_model.zip").is_file():
         from agents.sb3_regressor import SB3Regressor
 
         sb3 = SB3Regressor.load(args.run)
+    else:
+        skipped["sb3"] = f"{args.run} holds no sb3_model.zip (trained with --agents table?)"
+        LOG.warning("sb3 not evaluated: %s", skipped["sb3"])
 
-    # -- test objects, their probe and oracle F* -------------------------------------------
+    # -- test objects, their probe and oracle F* (every requested object is counted) ------
     source = args.objects or cfg.evaluate.objects
     specs = test_objects(source, args.n_objects or cfg.evaluate.n_objects,
                          cfg.evaluate.seed if args.seed is None else args.seed)
     cache = args.cache_dir or args.run.parent / "oracle_cache"
-    labels = label_objects(specs, env_kwargs, workers=args.workers,
-                           oracle_batch_size=cfg.oracle.batch_size, oracle=cfg.oracle.settings,
-                           cache_dir=cache, progress=progress, desc="test objects: oracle F*")
-    labels = feasible(labels)
+    requested = label_objects(specs, env_kwargs, workers=args.workers,
+                              oracle_batch_size=cfg.oracle.batch_size,
+                              oracle=cfg.oracle.settings, cache_dir=cache, progress=progress,
+                              desc="test objects: oracle F*")
+    counts = object_counts(requested)
+    for item in counts["excluded"]:
+        LOG.warning("not scored: %s %s: %s", item["shape"], item["object"], item["reason"])
+    labels = feasible(requested)
     if not labels:
-        raise SystemExit("no test object could be lifted by any force: nothing to score")
+        raise SystemExit(f"none of the {len(requested)} test objects could be lifted by any"
+                         " force: nothing to score (see the reasons above)")
     oracle = [lab.force_n for lab in labels]
 
     # -- each method's command from the probe observation ------------------------------------
@@ -109,11 +127,19 @@ def main(argv: list[str] | None = None) -> int:
     interpolated = copy.deepcopy(table)
     interpolated.settings = replace(table.settings, mode="interpolate")
     weight_idx = table.observation_names.index("weight_n")
+    d_idx = table.observation_names.index("deformability_n_per_m")
+    ext_idx = [table.observation_names.index(f"extent_{a}_m") for a in "xyz"]
+    mu_nominal = ObjectFamily.load(cfg.env.object_family).documented_friction
+    ratio = training_force_ratio(train_labels, weight_idx)
+    margin = table.settings.safety_margin
     deciders = {
         "table_nearest": lambda o: nearest.retrieve(o).force_n,
         "table_interpolated": lambda o: interpolated.retrieve(o).force_n,
         "coulomb_baseline": lambda o: coulomb_command_n(float(o[weight_idx]), cfg.trial,
-                                                        cfg.evaluate.nominal_friction),
+                                                        mu_nominal),
+        "weight_ratio": lambda o: weight_ratio_command_n(float(o[weight_idx]), ratio, margin),
+        "fos_baseline": lambda o: fos_command_n(float(o[weight_idx]), float(o[d_idx]),
+                                                [o[k] for k in ext_idx], mu_nominal),
         "max_force": lambda o: max_force,
     }
     if sb3 is not None:
@@ -132,61 +158,67 @@ def main(argv: list[str] | None = None) -> int:
     trials = run_trials(jobs, workers=args.workers, progress=progress)
     outcomes = {m: [trials[i][j] for i in range(len(labels))] for j, m in enumerate(names)}
 
-    # -- the table refined recursively on the test stream ---------------------------------------
+    # -- the table refined recursively on the test stream, scored prequentially -------------
     recursive = copy.deepcopy(table)
     rec_out, rec_times, curve = recursive_refinement(recursive, labels, rig,
                                                      cfg.evaluate.refine_rounds, progress)
     outcomes["table_recursive"], times["table_recursive"] = rec_out, rec_times
     commands["table_recursive"] = [o.command for o in rec_out]
 
-    # -- scores and the probe's D error -----------------------------------------------------
+    # -- scores and the probe's D error (every probed object, scored or not) ----------------
     methods = {m: score(outcomes[m], oracle, times[m]) for m in METHODS if m in outcomes}
-    d_true = [rig.ground_truth_deformability(lab.spec) for lab in labels]
-    d_meas = [float(lab.observation[1]) for lab in labels]
-    d_err = np.array([m / t - 1.0 for m, t in zip(d_meas, d_true, strict=True)])
+    probed = [lab for lab in requested if lab.probe_ok]
+    truth = {lab.spec.content_hash(): rig.ground_truth_deformability(lab.spec)
+             for lab in probed}
+    d_true = [truth.get(lab.spec.content_hash(), math.nan) for lab in requested]
     results = {
-        "schema_version": 1,
-        "run": str(args.run),
+        "schema_version": SCHEMA_VERSION,
+        "run": _relative(args.run),
         "objects": source,
-        "n_objects": len(labels),
         "backend": cfg.env.backend,
         "sb3_trained_on": getattr(sb3, "backend", None) if sb3 is not None else None,
+        "counts": counts,
         "methods": methods,
-        "probe": {"median_abs_d_error": float(np.median(np.abs(d_err))),
-                  "p90_abs_d_error": float(np.percentile(np.abs(d_err), 90))},
+        "methods_skipped": skipped,
+        "probe": probe_error_summary([float(lab.observation[d_idx]) for lab in probed],
+                                     [truth[lab.spec.content_hash()] for lab in probed]),
+        "table_recursive_scoring": PREQUENTIAL,
         "refinement_curve": curve,
+        "baselines": {"nominal_friction": mu_nominal, "weight_ratio_f_over_w": ratio},
         "outside_table_hull_rate": float(np.mean(outside)),
+        "provenance": _provenance(args.run),
         "wall_time_s": time.perf_counter() - t_start,
     }
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "results.json", results)
-    _write_per_object(out / "per_object.csv", labels, oracle, d_true, outcomes, outside)
-    report = write_report(out, results, labels, d_true, commands, oracle, outcomes)
+    write_per_object(out / "per_object.csv", requested, d_true,
+                     [m for m in METHODS if m in outcomes], outcomes, outside)
+    d_scored = [truth[lab.spec.content_hash()] for lab in labels]
+    report = write_report(out, results, labels, d_scored, commands, oracle, outcomes)
     print_summary(results)
     LOG.info("report: %s (results.json, per_object.csv, plots) in %.1f s", report,
              time.perf_counter() - t_start)
     return 0
 
 
-def _write_per_object(path: Path, labels, oracle, d_true, outcomes, outside) -> None:
-    buf = io.StringIO()
-    methods = [m for m in METHODS if m in outcomes]
-    cols = ["object", "shape", "mass_kg", "spring_stiffness_n_per_m", "friction", "weight_n",
-            "measured_d_n_per_m", "true_d_n_per_m", "oracle_force_n", "outside_hull"]
-    for m in methods:
-        cols += [f"{m}_command_n", f"{m}_outcome"]
-    w = csv.writer(buf)
-    w.writerow(cols)
-    for i, lab in enumerate(labels):
-        s = lab.spec
-        row = [s.content_hash(), s.shape, s.mass_kg, s.spring_stiffness_n_per_m, s.friction,
-               float(lab.observation[0]), float(lab.observation[1]), d_true[i], oracle[i],
-               outside[i]]
-        for m in methods:
-            row += [outcomes[m][i].command, outcomes[m][i].outcome]
-        w.writerow(row)
-    atomic_write_text(path, buf.getvalue())
+def _provenance(run: Path) -> dict:
+    """This command and the run's train command, with the commit each ran at."""
+    here = provenance()
+    train_file = run / PROVENANCE_FILE
+    trained = json.loads(train_file.read_text()) if train_file.is_file() else {}
+    return {"commands": [trained.get("command", "(train command not recorded)"),
+                         here["command"]],
+            "commit": here["commit"], "train_commit": trained.get("commit"),
+            "dirty": bool(here["dirty"] or trained.get("dirty"))}
+
+
+def _relative(path: Path) -> str:
+    """``path`` relative to the working directory when it lies below it."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 if __name__ == "__main__":

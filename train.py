@@ -29,6 +29,7 @@ from envs.objects import ObjectFamily
 from envs.oracle_labels import OracleLabel, feasible, label_objects
 from envs.squeeze_lift import SqueezeLiftEnv
 from evaluation.config import TrainConfig, from_dict, load_config, to_dict
+from evaluation.provenance import PROVENANCE_FILE, provenance
 from evaluation.report import save_figure
 
 AGENTS = ("table", "sb3")
@@ -130,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load_config(args.config, args.overrides)
     run.mkdir(parents=True, exist_ok=True)
     atomic_write_text(run / "config.yaml", yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    if not args.resume or not (run / PROVENANCE_FILE).is_file():
+        atomic_write_json(run / PROVENANCE_FILE, provenance())
     LOG.info("run %s, config %s, seed %d", run, args.config, cfg.seed)
     env_kwargs = cfg.env_kwargs()
     names = SqueezeLiftEnv(**env_kwargs).observation_names

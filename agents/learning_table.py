@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.files import atomic_write_text
+from envs.files import atomic_write_json
 from envs.oracle_labels import OracleLabel, feasible
 from envs.validation import Bounds, check_range
 
@@ -55,10 +55,10 @@ class TableSettings:
     """Store F*/W (True) or F* itself (False)."""
     refine_up: float = 0.08
     """A failure raises the neighbourhood's stored value by up to this fraction."""
-    refine_down: float = 0.005
-    """A success lowers it by up to this fraction (never below a known failure); small
-    against ``refine_up``, as neighbourhoods are shared (docs/measurements.md, 'Refinement
-    step down')."""
+    refine_down: float = 0.01
+    """A success lowers it by up to this fraction (never below a known failure). Chosen on
+    train-family objects only by benchmarks/bench_refinement.py (docs/measurements.md,
+    'Refinement steps')."""
     insert_distance: float = 0.5
     """A query farther than this (standardized log units) from every entry is inserted."""
     oracle_tol: float = 0.02
@@ -215,6 +215,7 @@ class LearningTable:
                palm_travel_m: float = 0.0) -> str:
         """Refine the table with one run-time grasp; returns what it did.
 
+        "ignored": the trial diverged (a simulator failure says nothing about the force).
         "inserted": the query was farther than ``insert_distance`` from every entry.
         "raised": a failure — each neighbour's value rises to at least the failed command's
         and by up to ``refine_up`` more (weighted by closeness); the failed value becomes
@@ -224,6 +225,8 @@ class LearningTable:
         obs = self._check_obs(observation)
         if not (math.isfinite(command_n) and command_n >= 0):
             raise ValueError(f"command_n={command_n!r} must be finite and >= 0")
+        if outcome == "diverged":  # the simulator failed, not the grasp: nothing learned
+            return "ignored"
         success = outcome == "success"
         s = self.settings
         q = self._normalize(obs)[0]
@@ -235,7 +238,10 @@ class LearningTable:
             far = dist[0] > s.insert_distance
         if far:
             if success:
-                self._insert(obs, command_n, palm_travel_m, "refined")
+                # The command came from retrieve and carries the margin already: store the
+                # estimate it was made from, so the margin is applied once, at retrieval.
+                scale = 1.0 + s.safety_margin
+                self._insert(obs, command_n / scale, palm_travel_m / scale, "refined")
             else:
                 self._insert(obs, command_n * (1 + s.refine_up), palm_travel_m, "refined",
                              lower_force_n=command_n)
@@ -273,7 +279,7 @@ class LearningTable:
     def save(self, path: str | Path) -> Path:
         """Write JSON atomically (a temporary file, then a rename)."""
         path = Path(path)
-        atomic_write_text(path, json.dumps(self.to_dict(), indent=1))
+        atomic_write_json(path, self.to_dict())
         return path
 
     @classmethod

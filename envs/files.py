@@ -6,10 +6,13 @@ A reader (or a run resumed after Ctrl-C) never sees a half-written file.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
@@ -32,6 +35,25 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode())
 
 
+def strict_json(data: Any) -> Any:
+    """``data`` with NumPy scalars and arrays made plain and every non-finite float (NaN,
+    inf) made ``None``: what strict JSON can hold (readers map ``None`` back)."""
+    if isinstance(data, dict):
+        return {str(k): strict_json(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [strict_json(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return strict_json(data.tolist())
+    if isinstance(data, (bool, np.bool_)):
+        return bool(data)
+    if isinstance(data, (int, np.integer)):
+        return int(data)
+    if isinstance(data, (float, np.floating)):
+        return float(data) if math.isfinite(data) else None
+    return data
+
+
 def atomic_write_json(path: str | Path, data: Any, indent: int | None = 1) -> Path:
-    """``json.dumps(data, indent=indent, default=float)`` written atomically."""
-    return atomic_write_text(path, json.dumps(data, indent=indent, default=float))
+    """:func:`strict_json` of ``data`` as JSON (no NaN, no Infinity), written atomically."""
+    return atomic_write_text(path, json.dumps(strict_json(data), indent=indent,
+                                              allow_nan=False))

@@ -11,6 +11,8 @@ smallest extent and shrunk by 10% steps until the lattice keeps ``min_layers`` d
 coordinates along every axis (curved shapes lose outer layers to the inside test) and at
 least ``min_particles`` particles, then
 raised until the particle count fits ``max_particles`` (the node budget of the backends).
+Points the springs cannot hold rigidly (a cone's tip) are left out, and recorded in
+``Lattice.dropped_points`` / ``dropped_reasons``: see ``envs/lattice_rigidity.py``.
 
 For a box of sides X, Y, Z that are multiples of alpha the count equals the paper's formula
 V/alpha^3 + sum A/alpha^2 + sum d/alpha + 1 = (X/alpha + 1)(Y/alpha + 1)(Z/alpha + 1).
@@ -20,14 +22,17 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from envs.lattice_rigidity import REASONS, dropped_note, held_particles
 from envs.objects import ObjectSpec
+from envs.validation import Bounds, check_range
 
 DEFAULT_PARTICLE_MASS_KG = 0.005
 DEFAULT_MAX_PARTICLES = 2000
@@ -36,6 +41,10 @@ DEFAULT_MIN_LAYERS = 3
 # tips); the particle backend's step bound, measured on cubes, does not hold for it and it
 # blew up on the ground. 20 particles gives every shape a body, not a star.
 DEFAULT_MIN_PARTICLES = 20
+# A lattice that loses more than this share of its particles to the rigidity rule (see
+# envs/lattice_rigidity.py) has lost the object's shape: the density alpha is refined instead.
+DEFAULT_MAX_DROPPED_FRACTION = 0.1
+_DROPPED_FRACTION_RANGE = Bounds(0.0, 1.0, True, False)
 # Explicit integration of a mass-spring network is only trusted well below the period
 # T0 = sqrt(m/k) (the paper's dt << T0); dt <= T0/10 (docs/measurements.md, 'Design notes').
 EXPLICIT_DT_FRACTION = 0.1
@@ -62,6 +71,9 @@ _KUHN_TETS = tuple(
     )
     for p in itertools.permutations(range(3))
 )
+# The sets that make every Kuhn tet a rigid tetrahedron. A lattice without one of them is a
+# mechanism by design (a study of fewer springs), not by its shape: it is left as built.
+_RIGID_SETS = frozenset({"structural", "shear", "body_diagonal"})
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,6 +92,12 @@ class Lattice:
         faces_minus_x, faces_plus_x: (N,) particles with no neighbour towards -x / +x: the
             ones the -x and +x palms meet.
         spec: the object discretized.
+        dropped_points: (D, 3) rest positions, in the same frame as ``points``, of the lattice
+            points inside the shape that the springs could not hold rigidly and that were
+            left out (see ``envs/lattice_rigidity.py``); empty for almost every object.
+        dropped_reasons: (D,) why each was left out, one of ``lattice_rigidity.REASONS``:
+            ``"under-held"`` (its springs do not span 3D) or ``"hinged"`` (off the largest
+            rigid body, e.g. joined to it through one particle or one line).
     """
 
     points: np.ndarray
@@ -94,10 +112,21 @@ class Lattice:
     faces_minus_x: np.ndarray
     faces_plus_x: np.ndarray
     spec: ObjectSpec
+    dropped_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    dropped_reasons: tuple[str, ...] = ()
 
     @property
     def num_particles(self) -> int:
         return int(self.points.shape[0])
+
+    @property
+    def dropped_particles(self) -> int:
+        """How many lattice points inside the shape the rigidity rule left out."""
+        return len(self.dropped_reasons)
+
+    def rigidity_note(self) -> str:
+        """One sentence for a report on the particles left out, or "" when none was."""
+        return dropped_note(self.spec.shape, self.num_particles, self.dropped_reasons)
 
     @property
     def num_springs(self) -> int:
@@ -245,6 +274,60 @@ def _density_alpha(spec: ObjectSpec, particle_mass_kg: float, min_layers: int) -
     return min(alpha, min(spec.size_m) / (min_layers - 1))
 
 
+class _Grid(NamedTuple):
+    """Lattice points inside the shape at one alpha, after the rigidity rule."""
+
+    pts: np.ndarray
+    idx: np.ndarray
+    springs: np.ndarray
+    sets: np.ndarray
+    connected: bool
+    dropped_pts: np.ndarray
+    dropped_reasons: tuple[str, ...]
+
+    def dropped_fraction(self) -> float:
+        return len(self.dropped_reasons) / max(len(self.pts) + len(self.dropped_reasons), 1)
+
+
+def _held(pts: np.ndarray, idx: np.ndarray, spring_sets: tuple[str, ...]) -> _Grid:
+    """Grid points (``_grid_points``) and their springs, less those the springs cannot hold."""
+    springs, sets = _springs(idx, spring_sets)
+    connected = len(pts) > 0 and _components(len(pts), springs) == 1
+    none = np.zeros((0, 3))
+    if not connected or not _RIGID_SETS <= set(spring_sets):
+        return _Grid(pts, idx, springs, sets, connected, none, ())
+    held = held_particles(idx, springs, pts)
+    if held.keep.all():
+        return _Grid(pts, idx, springs, sets, connected, none, ())
+    keep = held.keep
+    springs, sets = _springs(idx[keep], spring_sets)
+    reasons = tuple(REASONS[r] for r in held.reason[~keep])
+    return _Grid(pts[keep], idx[keep], springs, sets, bool(keep.any()), pts[~keep], reasons)
+
+
+def _springs(idx: np.ndarray, spring_sets: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(S, 2) springs joining lattice neighbours of the chosen sets, and each one's set id."""
+    if len(idx) == 0:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int8)
+    idx = idx - idx.min(axis=0)
+    lookup = _lookup_grid(idx)
+    springs, sets = [], []
+    for set_id, name in enumerate(SPRING_SETS):
+        if name not in spring_sets:
+            continue
+        for off in _OFFSETS[name]:
+            j = lookup[tuple((idx + off).T)] if min(off) >= 0 else _shifted(lookup, idx, off)
+            keep = j >= 0
+            springs.append(np.stack([np.flatnonzero(keep), j[keep]], axis=1))
+            sets.append(np.full(int(keep.sum()), set_id, dtype=np.int8))
+    return np.concatenate(springs).astype(np.int64), np.concatenate(sets)
+
+
+def _enough(g: _Grid, min_layers: int, min_particles: int, max_dropped: float) -> bool:
+    return (g.connected and _layers(g.idx) >= min_layers and len(g.pts) >= min_particles
+            and g.dropped_fraction() <= max_dropped)
+
+
 def discretize(
     spec: ObjectSpec,
     alpha_m: float | None = None,
@@ -253,14 +336,22 @@ def discretize(
     min_layers: int = DEFAULT_MIN_LAYERS,
     min_particles: int = DEFAULT_MIN_PARTICLES,
     spring_sets: tuple[str, ...] = SPRING_SETS,
+    max_dropped_fraction: float = DEFAULT_MAX_DROPPED_FRACTION,
 ) -> Lattice:
-    """Discretize ``spec`` into a :class:`Lattice` (see the module docstring for alpha)."""
+    """Discretize ``spec`` into a :class:`Lattice` (see the module docstring for alpha).
+
+    Lattice points the springs cannot hold rigidly (``envs/lattice_rigidity.py``) are left
+    out and recorded in ``dropped_points`` / ``dropped_reasons``; this needs the structural,
+    shear and body-diagonal sets. With alpha from density, alpha is refined while more than
+    ``max_dropped_fraction`` of the points would be left out, or the lattice falls apart.
+    """
     if max_particles < 8:
         raise ValueError(f"max_particles={max_particles!r} must be at least 8")
     if min_particles < 2:
         raise ValueError(f"min_particles={min_particles!r} must be at least 2")
     if min_layers < 2:
         raise ValueError(f"min_layers={min_layers!r} must be at least 2")
+    check_range("max_dropped_fraction", max_dropped_fraction, _DROPPED_FRACTION_RANGE)
     unknown = set(spring_sets) - set(SPRING_SETS)
     if unknown or not spring_sets:
         raise ValueError(f"spring_sets={spring_sets!r}: choose from {SPRING_SETS}")
@@ -273,59 +364,56 @@ def discretize(
                 f"alpha_m={alpha_m:g} gives {len(pts)} particles, above max_particles="
                 f"{max_particles}; use a larger alpha_m or raise max_particles"
             )
+        g = _held(pts, idx, spring_sets)
     else:
         check = particle_mass_kg
         if not (math.isfinite(check) and check > 0):
             raise ValueError(f"particle_mass_kg={check!r} must be positive and finite")
         alpha_m = _density_alpha(spec, particle_mass_kg, min_layers)
-        pts, idx = _grid_points(spec, alpha_m)
-        # Curved shapes can lose their outer layers to the inside test: refine until every
-        # axis keeps min_layers (the squeeze axis needs particles between its two faces).
-        while (_layers(idx) < min_layers or len(pts) < min_particles) and (
-            len(pts) <= max_particles
+        g = _held(*_grid_points(spec, alpha_m), spring_sets)
+        # Curved shapes can lose their outer layers to the inside test, thin features their
+        # rigidity: refine until every axis keeps min_layers (the squeeze axis needs
+        # particles between its two faces) and the lattice holds together.
+        while not _enough(g, min_layers, min_particles, max_dropped_fraction) and (
+            len(g.pts) + len(g.dropped_reasons) <= max_particles
         ):
             alpha_m *= _LAYER_SHRINK
-            pts, idx = _grid_points(spec, alpha_m)
-        while len(pts) > max_particles:
-            alpha_m *= max((len(pts) / max_particles) ** (1.0 / 3.0), _BUDGET_GROWTH)
-            pts, idx = _grid_points(spec, alpha_m)
-        if _layers(idx) < min_layers or len(pts) < min(min_particles, max_particles):
+            g = _held(*_grid_points(spec, alpha_m), spring_sets)
+        while len(g.pts) > max_particles:
+            alpha_m *= max((len(g.pts) / max_particles) ** (1.0 / 3.0), _BUDGET_GROWTH)
+            g = _held(*_grid_points(spec, alpha_m), spring_sets)
+        if _layers(g.idx) < min_layers or len(g.pts) < min(min_particles, max_particles):
             raise ValueError(
                 f"a {spec.shape} of size {spec.size_m} needs more than max_particles="
                 f"{max_particles} particles for {min_layers} layers along every axis; raise"
                 " max_particles or lower min_layers"
             )
-    if len(pts) < 2:
+    return _build(spec, alpha_m, g)
+
+
+def _build(spec: ObjectSpec, alpha_m: float, g: _Grid) -> Lattice:
+    if len(g.pts) < 2:
         raise ValueError(
-            f"alpha_m={alpha_m:g} leaves {len(pts)} particle(s) inside a {spec.shape} of size"
-            f" {spec.size_m}; use a smaller alpha_m"
+            f"alpha_m={alpha_m:g} leaves {len(g.pts)} particle(s) inside a {spec.shape} of size"
+            f" {spec.size_m}" + (f" held rigidly ({len(g.dropped_reasons)} more are not)" if
+                                 g.dropped_reasons else "") + "; use a smaller alpha_m"
         )
-    idx = idx - idx.min(axis=0)
-    pts = pts.copy()
-    centre = (pts.min(axis=0) + pts.max(axis=0)) / 2.0
-    pts[:, :2] -= centre[:2]
-    pts[:, 2] -= pts[:, 2].min()
+    if not g.connected:
+        _check_connected(len(g.pts), g.springs, alpha_m, spec)
+    idx = g.idx - g.idx.min(axis=0)
+    centre = (g.pts.min(axis=0) + g.pts.max(axis=0)) / 2.0
+    shift = np.array([-centre[0], -centre[1], -g.pts[:, 2].min()])
+    pts = g.pts + shift
     lookup = _lookup_grid(idx)
-    springs, sets = [], []
-    for set_id, name in enumerate(SPRING_SETS):
-        if name not in spring_sets:
-            continue
-        for off in _OFFSETS[name]:
-            j = lookup[tuple((idx + off).T)] if min(off) >= 0 else _shifted(lookup, idx, off)
-            keep = j >= 0
-            springs.append(np.stack([np.flatnonzero(keep), j[keep]], axis=1))
-            sets.append(np.full(int(keep.sum()), set_id, dtype=np.int8))
-    springs_arr = np.concatenate(springs).astype(np.int64)
-    _check_connected(len(pts), springs_arr, alpha_m, spec)
-    rest = np.linalg.norm(pts[springs_arr[:, 1]] - pts[springs_arr[:, 0]], axis=1)
+    rest = np.linalg.norm(pts[g.springs[:, 1]] - pts[g.springs[:, 0]], axis=1)
     minus = _shifted(lookup, idx, (-1, 0, 0)) < 0
     plus = lookup[tuple((idx + (1, 0, 0)).T)] < 0
     return Lattice(
         points=pts,
         grid_index=idx,
-        springs=springs_arr,
+        springs=g.springs,
         rest_lengths=rest,
-        spring_set=np.concatenate(sets),
+        spring_set=g.sets,
         alpha_m=float(alpha_m),
         particle_mass_kg=spec.mass_kg / len(pts),
         spring_stiffness_n_per_m=spec.spring_stiffness_n_per_m,
@@ -333,6 +421,8 @@ def discretize(
         faces_minus_x=minus,
         faces_plus_x=plus,
         spec=spec,
+        dropped_points=g.dropped_pts + shift,
+        dropped_reasons=g.dropped_reasons,
     )
 
 
@@ -345,9 +435,13 @@ def _shifted(lookup: np.ndarray, idx: np.ndarray, off: tuple[int, int, int]) -> 
     return out
 
 
-def _check_connected(n: int, springs: np.ndarray, alpha_m: float, spec: ObjectSpec) -> None:
+def _components(n: int, springs: np.ndarray) -> int:
     graph = coo_matrix((np.ones(len(springs)), (springs[:, 0], springs[:, 1])), shape=(n, n))
-    count, _ = connected_components(graph, directed=False)
+    return int(connected_components(graph, directed=False)[0])
+
+
+def _check_connected(n: int, springs: np.ndarray, alpha_m: float, spec: ObjectSpec) -> None:
+    count = _components(n, springs)
     if count != 1:
         raise ValueError(
             f"alpha_m={alpha_m:g} splits the {spec.shape} into {count} disconnected parts;"

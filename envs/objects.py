@@ -266,6 +266,9 @@ class ObjectFamily:
     strain_limit: Range = field(default_factory=lambda: Range(0.15, 0.15))
     length_ratio: Range = field(default_factory=lambda: Range(1.0, 2.0))
     mesh_paths: tuple[str, ...] = ()
+    nominal_friction: float | None = None
+    """The friction documented for the family (what a robot is told): baselines that
+    assume a coefficient use it. None: the middle of the ``friction`` range."""
 
     def __post_init__(self) -> None:
         if not self.shapes:
@@ -275,6 +278,16 @@ class ObjectFamily:
                 raise ValueError(f"family {self.name!r}: shape {s!r} is unknown; allowed {SHAPES}")
         if "mesh" in self.shapes and not self.mesh_paths:
             raise ValueError(f"family {self.name!r}: shape 'mesh' needs mesh_paths")
+        if self.nominal_friction is not None:
+            check_range(f"family {self.name!r}: nominal_friction", self.nominal_friction,
+                        _FRICTION_RANGE)
+
+    @property
+    def documented_friction(self) -> float:
+        """``nominal_friction``, or the middle of the friction range when none is given."""
+        if self.nominal_friction is not None:
+            return float(self.nominal_friction)
+        return 0.5 * (self.friction.low + self.friction.high)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], base_dir: Path | None = None) -> ObjectFamily:
@@ -293,6 +306,8 @@ class ObjectFamily:
         for key in _DRAWN_FIELDS:
             if key in data:
                 kwargs[key] = Range.parse(key, data[key])
+        if "nominal_friction" in data:
+            kwargs["nominal_friction"] = data["nominal_friction"]
         paths = data.get("mesh_paths", ())
         base = base_dir or OBJECTS_DIR
         kwargs["mesh_paths"] = tuple(

@@ -3,6 +3,21 @@
 "Determine force necessary to grasp known object by iteratively lifting object": the
 oracle that labels training data and scores every method. Written against
 ``GraspBackend``; results are cached by ``envs.oracle_labels`` (the one label cache).
+
+The search finds the object's success window [F*, crush):
+
+1. Raise the force geometrically from ``start_fraction`` of the Coulomb estimate. A
+   failure that is not a crush never ends this search: a drop or a slip only says "more".
+2. Narrow [largest failure, smallest success] to ``tol`` (bisection, or multisection on a
+   batched backend).
+3. Scan above F* (``window_growth``) for the lowest crush: the window's upper end.
+
+An object is infeasible only when a crush lies at or below its lowest success, or when no
+force up to ``max_force_n`` lifts it; the result says which, with the evidence (its
+trials). A ``crushed`` trial is a verified crush: the strain limit was exceeded while the
+object was held (``envs.trial``). A ``diverged`` trial is the simulator's failure, not the
+grasp's: it is retried alone (on a batched backend) and otherwise left out of every
+bracket.
 """
 
 from __future__ import annotations
@@ -14,9 +29,9 @@ import numpy as np
 
 from envs.lattice import Lattice
 from envs.objects import ObjectSpec
-from envs.physics.base import GRAVITY_M_S2, GraspBackend, SimulationDiverged
+from envs.physics.base import GRAVITY_M_S2, GraspBackend
 from envs.trial import GraspOutcome, TrialSettings, grasp_trial
-from envs.validation import FRACTION, POSITIVE, Bounds, validate_fields
+from envs.validation import FRACTION, POSITIVE, Bounds, check_range, validate_fields
 
 
 @dataclass(frozen=True)
@@ -31,10 +46,18 @@ class OracleSettings:
     """Give up (infeasible) when no force up to this lifts the object."""
     tol: float = 0.02
     """Relative bracket width at which bisection stops."""
+    window_growth: float = 2.0
+    """Geometric step of the scan above F* for the lowest crush; 0 skips the scan."""
+    max_halvings: int = 20
+    """When the very first force lifts, at most this many steps down look for a failure."""
 
     def __post_init__(self) -> None:
         validate_fields(self, {"start_fraction": POSITIVE, "max_force_n": POSITIVE,
-                               "growth": Bounds(1.0, math.inf, False, False), "tol": FRACTION})
+                               "growth": Bounds(1.0, math.inf, False, False), "tol": FRACTION,
+                               "max_halvings": Bounds(1, 1000, integer=True)})
+        if self.window_growth != 0:
+            check_range("OracleSettings.window_growth", self.window_growth,
+                        Bounds(1.0, math.inf, False, False))
 
 
 @dataclass(frozen=True)
@@ -47,10 +70,15 @@ class OracleResult:
     """Palm travel at ``force_n``."""
     feasible: bool
     monotone: bool
-    """False when some failure lay above some success (outcomes not monotone in force)."""
+    """True when the trials, by force, read failures < F* <= successes < crush <= crushes
+    (diverged trials aside); False when any trial breaks that order, either way."""
     lower_force_n: float
     """Largest force that failed below ``force_n`` (the bracket's lower end)."""
     trials: list[GraspOutcome] = field(default_factory=list)
+    crush_force_n: float = math.inf
+    """The window's upper end: the lowest crush found (inf: none up to the scan's end)."""
+    infeasible_reason: str | None = None
+    """Why no window exists (None when feasible)."""
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -83,19 +111,31 @@ def coulomb_force_n(
 
 def _run_batch(backend: GraspBackend, spec: ObjectSpec, forces: list[float],
                trial: TrialSettings, lattice: Lattice | None) -> list[GraspOutcome]:
-    """Try ``forces`` in passes of ``batch_size``; a diverged pass counts as crushing."""
+    """Try ``forces`` in passes of ``batch_size``; a diverged pass is retried force by force
+    (every copy the same force), so one unstable copy cannot spoil the others."""
     out: list[GraspOutcome] = []
     b = backend.batch_size
     for start in range(0, len(forces), b):
         chunk = forces[start : start + b]
         padded = chunk + [chunk[-1]] * (b - len(chunk))
-        try:
-            res = grasp_trial(backend, spec, np.asarray(padded), "force", trial, lattice)
-        except SimulationDiverged:
-            res = [GraspOutcome("crushed", f, "force", math.nan, math.nan, 0.0, math.inf,
-                                0.0, 0.0) for f in padded]
+        res = grasp_trial(backend, spec, np.asarray(padded), "force", trial, lattice)
+        if b > 1 and any(r.diverged for r in res):
+            res = [grasp_trial(backend, spec, f, "force", trial, lattice)[0] for f in chunk]
         out.extend(res[: len(chunk)])
     return out
+
+
+def _order_holds(trials: list[GraspOutcome], f_star: float, crush: float) -> bool:
+    """Failures below F*, successes in [F*, crush), crushes from crush on."""
+    for t in trials:
+        if t.diverged:
+            continue
+        f = t.command
+        expected = ("failure" if f < f_star else "success" if f < crush else "crushed")
+        got = "success" if t.success else "crushed" if t.crushed else "failure"
+        if expected != got and not (expected == "failure" and got == "crushed"):
+            return False
+    return True
 
 
 def min_grasp_force(
@@ -106,58 +146,84 @@ def min_grasp_force(
     settings: OracleSettings | None = None,
     lattice: Lattice | None = None,
 ) -> OracleResult:
-    """The paper's iterative lifting: the smallest squeeze force that lifts ``spec``.
-
-    Raise the force geometrically from ``start_fraction`` of the Coulomb estimate until a
-    trial succeeds, then narrow [last failure, first success] until its relative width is
-    below ``tol``. A batched backend tries ``batch_size`` forces per pass: geometric steps
-    at once, then ``batch_size`` evenly spaced interior points per pass (multisection).
-    """
+    """The paper's iterative lifting: the smallest squeeze force that lifts ``spec``, and the
+    window above it (module docstring). A batched backend tries ``batch_size`` forces per
+    pass: geometric steps at once, then evenly spaced interior points (multisection)."""
     trial = trial or TrialSettings()
     cfg = settings or OracleSettings()
     if tol is not None:
         cfg = replace(cfg, tol=tol)
     b = backend.batch_size
+    cap = cfg.max_force_n
     force = cfg.start_fraction * coulomb_force_n(
         spec.friction, mass_kg=spec.mass_kg, accel_m_s2=trial.lift_peak_accel_m_s2())
     trials: list[GraspOutcome] = []
+
+    def run(forces: list[float]) -> list[GraspOutcome]:
+        res = _run_batch(backend, spec, forces, trial, lattice)
+        trials.extend(res)
+        return res
+
+    def crushes() -> list[float]:
+        return [t.command for t in trials if t.crushed]
+
+    # 1. Upward: only a success, a crush or the cap ends it.
     lo, hi = 0.0, math.inf
-    while math.isinf(hi) and force <= cfg.max_force_n:
-        forces = [min(force * cfg.growth**i, cfg.max_force_n) for i in range(b)]
-        forces = sorted(set(forces))
-        results = _run_batch(backend, spec, forces, trial, lattice)
-        trials += results
+    while math.isinf(hi) and force <= cap:
+        forces = sorted({min(force * cfg.growth**i, cap) for i in range(b)})
+        results = run(forces)
         wins = [r.command for r in results if r.success]
         if wins:
             hi = min(wins)
-            below = [r.command for r in results if r.command < hi]
-            lo = max(below) if below else lo
-        else:
-            lo = max(forces)
-            if any(r.crushed for r in results) or lo >= cfg.max_force_n:
-                break
-            force = forces[-1] * cfg.growth
+        fails = [r.command for r in results if r.command < hi and not (r.success or r.diverged)]
+        lo = max([lo, *fails])
+        if wins or crushes() or max(forces) >= cap:
+            break
+        force = forces[-1] * cfg.growth
     if math.isinf(hi):
-        return OracleResult(math.inf, math.nan, False, True, lo, trials)
-    if lo == 0.0:  # the very first force lifted: find a failure below it
-        lo = hi
-        while lo > 0:
-            lo /= cfg.growth
-            results = _run_batch(backend, spec, [lo], trial, lattice)
-            trials += results
-            if not results[0].success:
+        crush = min(crushes(), default=math.inf)
+        if math.isfinite(crush):
+            why = f"crushed at {crush:.4g} N before any force lifted it"
+        elif trials and all(t.diverged for t in trials):
+            why = f"every trial diverged ({trials[-1].error})"
+        else:
+            why = f"no force up to {cap:g} N lifted it"
+        return OracleResult(math.inf, math.nan, False, True, lo, trials, crush, why)
+    if lo == 0.0:  # the very first force lifted: step down until one fails
+        probe = hi
+        for _ in range(cfg.max_halvings):
+            probe /= cfg.growth
+            (r,) = run([probe])
+            if r.success:
+                hi = probe
+            elif not r.diverged:
+                lo = probe
                 break
-            hi = lo
-    while (hi - lo) / hi > cfg.tol:
+    # 2. Narrow the bracket.
+    while lo > 0.0 and (hi - lo) / hi > cfg.tol:
         forces = [lo + (hi - lo) * (i + 1) / (b + 1) for i in range(b)]
-        results = _run_batch(backend, spec, forces, trial, lattice)
-        trials += results
+        results = run(forces)
+        if all(r.diverged for r in results):
+            break  # nothing learned: the bracket stays as it is (see ``trials``)
         wins = [r.command for r in results if r.success]
-        new_hi = min(wins) if wins else hi
-        fails = [r.command for r in results if not r.success and r.command < new_hi]
-        lo, hi = (max(fails) if fails else lo), new_hi
-    best = min((t for t in trials if t.success and t.command == hi), key=lambda t: t.command)
-    monotone = not any(
-        (not t.success) and t.command > s.command for t in trials for s in trials if s.success
-    )
-    return OracleResult(hi, best.palm_travel_m, True, monotone, lo, trials)
+        new_hi = min([hi, *wins])
+        fails = [r.command for r in results
+                 if not (r.success or r.diverged) and r.command < new_hi]
+        lo, hi = max([lo, *fails]), new_hi
+    # 3. The window's upper end, above F*.
+    if cfg.window_growth and not crushes():
+        scan, f = [], hi * cfg.window_growth
+        while f <= cap:
+            scan.append(f)
+            f *= cfg.window_growth
+        for start in range(0, len(scan), b):
+            if any(r.crushed for r in run(scan[start : start + b])):
+                break
+    crush = min(crushes(), default=math.inf)
+    if crush <= hi:
+        return OracleResult(math.inf, math.nan, False, False, lo, trials, crush,
+                            f"crushed at {crush:.4g} N, at or below its lowest success"
+                            f" {hi:.4g} N")
+    best = next(t for t in trials if t.success and t.command == hi)
+    monotone = _order_holds(trials, hi, crush)
+    return OracleResult(hi, best.palm_travel_m, True, monotone, lo, trials, crush)

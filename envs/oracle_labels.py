@@ -25,8 +25,9 @@ from envs.parallel import map_jobs
 from envs.rig import RigSetup
 from envs.squeeze_lift import SqueezeLiftEnv
 
-LABEL_REVISION = 1
-"""Bumped whenever the trial's or the oracle's logic changes what a label holds."""
+LABEL_REVISION = 2
+"""Bumped whenever the trial's or the oracle's logic changes what a label holds (2: outcomes
+that mean what they say, the window search)."""
 # Env arguments that cannot change a label: the object is given, nothing is drawn.
 _KEY_IGNORES = ("object_family", "render_mode")
 
@@ -48,17 +49,36 @@ class OracleLabel:
     """How many grasp trials the search took."""
     probe: dict[str, Any] | None = None
     """The probe's points and fit quality (``reset``'s ``info["probe"]``)."""
+    lower_force_n: float = 0.0
+    """The largest force that failed below F* (the bracket's lower end), N."""
+    crush_force_n: float = math.inf
+    """The success window's upper end: the lowest verified crush found, N (inf: none)."""
+    infeasible_reason: str | None = None
+    """Why the object is not feasible (a probe error, a crush below any success, or no
+    success up to the oracle's cap); None when feasible."""
+    trial_outcomes: tuple[tuple[float, str], ...] = ()
+    """The evidence: every (force N, outcome) the search tried, by force."""
+
+    @property
+    def probe_ok(self) -> bool:
+        """False when the probe itself failed (no observation to score)."""
+        return not (self.probe and "error" in self.probe)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["spec"] = self.spec.to_dict()
         d["observation"] = [float(v) for v in self.observation]
+        d["trial_outcomes"] = [list(t) for t in self.trial_outcomes]
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> OracleLabel:
-        return cls(**{**d, "spec": ObjectSpec.from_dict(d["spec"]),
-                      "observation": np.asarray(d["observation"], dtype=np.float32)})
+        outcomes = tuple((float(f), str(o)) for f, o in d.get("trial_outcomes", ()))
+        # Strict JSON stores inf (no success, no crush) and NaN as null.
+        unbounded = {k: math.inf for k in ("force_n", "crush_force_n") if d.get(k) is None}
+        return cls(**{**d, **unbounded, "spec": ObjectSpec.from_dict(d["spec"]),
+                      "observation": np.asarray(d["observation"], dtype=np.float32),
+                      "trial_outcomes": outcomes})
 
 
 @dataclass(frozen=True)
@@ -103,12 +123,15 @@ def label_one(job: LabelJob) -> OracleLabel:
             obs, info = env.reset(seed=0, options={"object": job.spec})
         except RuntimeError as exc:  # the probe diverged: no label, but say why
             return OracleLabel(job.spec, np.zeros(env.observation_space.shape, np.float32),
-                               math.inf, 0.0, False, True, 0, {"error": str(exc)})
+                               math.inf, 0.0, False, True, 0, {"error": str(exc)},
+                               infeasible_reason=f"the probe failed: {exc}")
         res = env.rig_setup.min_grasp_force(job.spec, job.oracle, job.oracle_batch_size)
     finally:
         env.close()
     label = OracleLabel(job.spec, obs, res.force_n, res.palm_travel_m if res.feasible else 0.0,
-                        res.feasible, res.monotone, len(res.trials), info["probe"])
+                        res.feasible, res.monotone, len(res.trials), info["probe"],
+                        res.lower_force_n, res.crush_force_n, res.infeasible_reason,
+                        tuple(sorted((t.command, t.outcome) for t in res.trials)))
     if cache is not None:
         atomic_write_json(cache, label.to_dict(), indent=None)
     return label

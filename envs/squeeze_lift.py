@@ -11,9 +11,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from envs.damping_probe import measure_damping
 from envs.objects import ObjectFamily, ObjectSpec
 from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
-from envs.probes import ProbeSettings, measure_damping, measure_deformability, measure_friction
+from envs.probes import ProbeSettings, measure_deformability, measure_friction
 from envs.rig import DEFAULT_BACKEND, RigSetup
 from envs.trial import CONTROL_MODES, TrialSettings, grasp_trial
 
@@ -95,7 +96,7 @@ class SqueezeLiftEnv(gym.Env):
     |-----|-------------|-----|-----|------|
     | 0 | weight from the scale, object at rest | 0 | 100 | N |
     | 1 | deformability D, least-squares slope of force over compression | 0 | 1e6 | N/m |
-    | 2 | damping, slope of the damped force over the closing speed | 0 | 1e3 | N·s/m |
+    | 2 | damping c, the force's slope over the closing speed at equal compression (0 when the fit is refused: ``info["probe"]["damping_fit_ok"]``) | 0 | 1e3 | N·s/m |
     | 3 | object extent along x (squeeze axis) | 0 | 1 | m |
     | 4 | object extent along y | 0 | 1 | m |
     | 5 | object extent along z (lift axis) | 0 | 1 | m |
@@ -108,7 +109,7 @@ class SqueezeLiftEnv(gym.Env):
     |------|------|-------|
     | ``reward_success`` | the lift holds | ``success_reward`` (default 1.0) |
     | ``reward_force`` | the lift holds | −``force_cost`` · steady force / ``max_force_n`` (default cost 0.5) |
-    | ``reward_failure`` | slipped, dropped or crushed | ``failure_penalty`` (default −1.0) |
+    | ``reward_failure`` | slipped, dropped, crushed or diverged | ``failure_penalty`` (default −1.0) |
 
     The terms are in ``info`` and sum to the reward.
 
@@ -124,24 +125,27 @@ class SqueezeLiftEnv(gym.Env):
     made with ``gym.make`` (registered with ``max_episode_steps=1``) the ``TimeLimit``
     wrapper reports ``truncated=True`` on the same step, so ``terminated`` is what marks a
     real end (SB3 bootstraps only on a truncation without termination, so never here). If
-    the simulation diverges the grasp counts as crushed and ``info["error"]`` holds the
-    message.
+    the simulation diverges the outcome is "diverged" (a failure: it pays
+    ``failure_penalty``) and ``info["error"]`` holds the message.
 
     ## Info (after ``step``)
     | Key | Meaning |
     |-----|---------|
-    | ``outcome`` | "success", "slipped", "dropped" or "crushed" |
+    | ``outcome`` | "success", "slipped", "dropped", "crushed" (strain above the limit while held) or "diverged" (see ``envs/trial.py``) |
     | ``command`` | the command applied, N (force mode) or m (displacement mode) |
     | ``steady_force_n`` | mean palm force before lifting, N |
     | ``palm_travel_m`` | each palm's travel from touch, m |
     | ``lift_height_m`` | how far the object rose, m |
-    | ``max_strain`` | largest squeeze strain of the object |
+    | ``max_strain`` | largest squeeze strain of the object at any reading |
+    | ``held_strain`` | largest squeeze strain while the object was held (what "crushed" judges) |
+    | ``error`` | the divergence message when the outcome is "diverged", else None |
     | ``reward_success`` | reward term, see Rewards |
     | ``reward_force`` | reward term, see Rewards |
     | ``reward_failure`` | reward term, see Rewards |
     | ``object`` | the true ``ObjectSpec`` as a dict — for analysis only, never observed |
 
-    ``reset`` returns ``info`` with ``object`` and ``probe`` (D's fit R² and points).
+    ``reset`` returns ``info`` with ``object`` and ``probe``: D's fit (R², points) and the damping
+    fit (``damping_fit_ok``, ``damping_reason``, R², standard error, speeds).
 
     ## Arguments
     | Parameter | Type | Default | Description |
@@ -166,6 +170,10 @@ class SqueezeLiftEnv(gym.Env):
 
     ## Version History
     * v0: initial version.
+    * v0, revised (reward and observation unchanged): "diverged" is an outcome of its own
+      (it was counted as "crushed"), and "crushed" needs the strain limit exceeded while
+      the object is held (a drop that let the palms close on it was "crushed"); info gains
+      ``held_strain`` and always carries ``error``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
@@ -277,7 +285,10 @@ class SqueezeLiftEnv(gym.Env):
             friction = measure_friction(rig, spec)[0] if self.observe_friction else None
         except SimulationDiverged as exc:
             raise RuntimeError(f"the probe of {spec} diverged: {exc}") from exc
-        obs = [probe.weight_n, probe.deformability_n_per_m, damping.damping_n_s_per_m,
+        # A refused damping fit is observed as 0 and flagged in info["probe"], with why.
+        damping_obs = damping.damping_n_s_per_m if damping.fit_ok and math.isfinite(
+            damping.damping_n_s_per_m) else 0.0
+        obs = [probe.weight_n, probe.deformability_n_per_m, damping_obs,
                *probe.extent_m, *probe.sensed_forces_n, probe.displacements_m[-1]]
         if friction is not None:
             obs.append(friction)
@@ -285,7 +296,7 @@ class SqueezeLiftEnv(gym.Env):
             "deformability_r_squared": probe.r_squared,
             "forces_n": probe.forces_n.tolist(),
             "displacements_m": probe.displacements_m.tolist(),
-            "damping_r_squared": damping.r_squared,
+            **damping.info(),
         }
         obs_arr = np.asarray(obs, dtype=np.float64)
         if len(self._probe_memo) < _PROBE_MEMO_SIZE:
@@ -304,17 +315,12 @@ class SqueezeLiftEnv(gym.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action={action!r} is not finite")
         command = float(action_to_command(float(a[0]), self.command_max))
-        info: dict[str, Any] = {}
-        try:
-            (res,) = grasp_trial(self._backend(), self._spec, command, self.control_mode,
-                                 self.trial_settings)
-            outcome, steady = res.outcome, res.steady_force_n
-            info.update(palm_travel_m=res.palm_travel_m, lift_height_m=res.lift_height_m,
-                        max_strain=res.max_strain)
-        except SimulationDiverged as exc:
-            outcome, steady = "crushed", self.max_force_n
-            info.update(palm_travel_m=0.0, lift_height_m=0.0, max_strain=math.inf,
-                        error=str(exc))
+        (res,) = grasp_trial(self._backend(), self._spec, command, self.control_mode,
+                             self.trial_settings)
+        outcome, steady = res.outcome, res.steady_force_n
+        info: dict[str, Any] = {
+            "palm_travel_m": res.palm_travel_m, "lift_height_m": res.lift_height_m,
+            "max_strain": res.max_strain, "held_strain": res.held_strain, "error": res.error}
         reward, terms = grasp_reward(outcome, steady, self.reward_weights)
         info.update(outcome=outcome, command=command, steady_force_n=steady,
                     object=self._spec.to_dict(), **terms)

@@ -1,11 +1,28 @@
 """One grasp trial on the two-palm rig: squeeze, lift by h, hold, and say what happened.
 
+Outcomes, judged in this order:
+
+| outcome | when |
+|---|---|
+| ``diverged`` | the simulation blew up (``SimulationDiverged``); the message is in ``error`` |
+| ``crushed`` | the squeeze strain exceeded ``spec.strain_limit`` while the object was held |
+| ``dropped`` | the object rose less than ``drop_fraction``·h |
+| ``slipped`` | it rose, but trails the palms by more than ``slip_tolerance_m`` |
+| ``success`` | it rose with the palms and was held |
+
+The squeeze strain is :func:`squeeze_strain`, in the object's own frame (a rolling object
+is not a squeezed one). "Held": every reading before the lift, and each lift or hold
+reading until the object first trails the palms by more than ``slip_tolerance_m``. A grasp
+that loses the object lets force-mode palms close on what is left between them: that
+strain comes after the loss and makes the outcome ``dropped`` or ``slipped``, never ``crushed``.
+
 Written against ``GraspBackend`` only. Also home of the rig motions that the probes share
 (``sample``, ``close_gap``, ``close_to_touch``).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -13,10 +30,10 @@ import numpy as np
 
 from envs.lattice import Lattice
 from envs.objects import ObjectSpec
-from envs.physics.base import GraspBackend, Sensors, lift_peak_accel_m_s2
+from envs.physics.base import GraspBackend, Sensors, SimulationDiverged, lift_peak_accel_m_s2
 from envs.validation import FRACTION, NON_NEGATIVE, POSITIVE, Bounds, validate_fields
 
-OUTCOMES = ("success", "slipped", "dropped", "crushed")
+OUTCOMES = ("success", "slipped", "dropped", "crushed", "diverged")
 CONTROL_MODES = ("force", "displacement")
 
 
@@ -71,9 +88,13 @@ class GraspOutcome:
     lift_height_m: float
     """How far the object's lowest point rose."""
     max_strain: float
-    """Largest squeeze strain of the object: 1 - its x-extent / its rest x-extent."""
+    """Largest squeeze strain of the object at any reading (:func:`squeeze_strain`)."""
     wall_time_s: float
     sim_time_s: float
+    held_strain: float = math.nan
+    """Largest squeeze strain while the object was held (what ``crushed`` judges)."""
+    error: str | None = None
+    """The divergence message of a ``diverged`` trial."""
 
     @property
     def success(self) -> bool:
@@ -91,6 +112,10 @@ class GraspOutcome:
     def crushed(self) -> bool:
         return self.outcome == "crushed"
 
+    @property
+    def diverged(self) -> bool:
+        return self.outcome == "diverged"
+
 
 def sample(backend: GraspBackend, duration_s: float, samples: int) -> list[Sensors]:
     return [backend.advance(duration_s / samples) for _ in range(samples)]
@@ -98,6 +123,24 @@ def sample(backend: GraspBackend, duration_s: float, samples: int) -> list[Senso
 
 def x_extent(s: Sensors) -> np.ndarray:
     return s.bbox_max_m[:, 0] - s.bbox_min_m[:, 0]
+
+
+def squeeze_strain(rest_m: np.ndarray, points_m: np.ndarray) -> np.ndarray:
+    """(B,) squeeze strain 1 - x-extent / rest x-extent, measured in the object's own frame.
+
+    The frame is the best-fit rotation of the rest shape onto the present one (Kabsch), so
+    an object that rolls or tilts between the palms shows no strain, and one squeezed
+    along x shows its compression. ``rest_m`` and ``points_m`` are (B, N, 3) positions.
+    """
+    a = rest_m - rest_m.mean(axis=1, keepdims=True)
+    p = points_m - points_m.mean(axis=1, keepdims=True)
+    u, _, vt = np.linalg.svd(np.einsum("bni,bnj->bij", a, p))
+    # R maps rest to present (p ≈ R a); a reflection is no rotation: flip the last axis.
+    flip = np.sign(np.linalg.det(np.einsum("bij,bjk->bik", u, vt)))
+    vt[:, 2, :] *= flip[:, None]
+    rot = np.einsum("bji,bkj->bik", vt, u)  # V diag(1, 1, flip) U^T
+    body = np.einsum("bni,bij->bnj", p, rot)  # p @ R: the present shape in the rest frame
+    return 1.0 - np.ptp(body[:, :, 0], axis=1) / np.ptp(a[:, :, 0], axis=1)
 
 
 def close_gap(backend: GraspBackend, rest: Sensors, gap_m: np.ndarray, rate_m_s: float) -> float:
@@ -124,10 +167,9 @@ def grasp_trial(
 ) -> list[GraspOutcome]:
     """Squeeze with ``command`` (N, or m of palm travel), lift by h, hold; judge the outcome.
 
-    Returns one outcome per batch copy (``command`` may give one value per copy). The
-    outcome is, in this order of precedence: crushed (strain above ``spec.strain_limit`` at
-    any reading), dropped (risen less than ``drop_fraction``·h), slipped (trailing the palms
-    by more than ``slip_tolerance_m``), else success.
+    Returns one outcome per batch copy (``command`` may give one value per copy), judged as
+    the module docstring's table says. A divergence ends the pass: every copy of it is
+    ``diverged`` (a batched caller retries a copy alone to tell which one blew up).
     """
     if control_mode not in CONTROL_MODES:
         raise ValueError(f"control_mode={control_mode!r} is unknown; allowed: {CONTROL_MODES}")
@@ -137,32 +179,61 @@ def grasp_trial(
     if not np.all(np.isfinite(cmd)) or np.any(cmd < 0):
         raise ValueError(f"command={command!r} must be finite and >= 0")
     wall0 = time.perf_counter()
+    try:
+        return _squeeze_lift_hold(backend, spec, cmd, control_mode, cfg, lattice, wall0)
+    except SimulationDiverged as exc:
+        wall = (time.perf_counter() - wall0) / b
+        return [GraspOutcome("diverged", float(c), control_mode, math.nan, math.nan, 0.0,
+                             math.nan, wall, exc.time_s, math.nan, str(exc)) for c in cmd]
+
+
+def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
+                       control_mode: str, cfg: TrialSettings, lattice: Lattice | None,
+                       wall0: float) -> list[GraspOutcome]:
+    b = backend.batch_size
     rest = backend.reset(spec, lattice)
+    rest_pts = backend.positions_m()
     width0 = x_extent(rest)
+    strains: list[np.ndarray] = []
+
+    def readings(duration_s: float) -> list[Sensors]:
+        out = []
+        for _ in range(cfg.samples):
+            out.append(backend.advance(duration_s / cfg.samples))
+            strains.append(squeeze_strain(rest_pts, backend.positions_m()))
+        return out
+
     if control_mode == "force":
         close_to_touch(backend, rest, cfg.approach_rate_m_s)
         backend.squeeze_force(cmd, cfg.squeeze_ramp_s)
         approach_s = cfg.squeeze_ramp_s
     else:
         approach_s = close_gap(backend, rest, width0 - 2.0 * cmd, cfg.approach_rate_m_s)
-    readings = sample(backend, approach_s, cfg.samples) if approach_s > 0 else []
-    settle = sample(backend, cfg.squeeze_settle_s, cfg.samples)
+    squeezed = readings(approach_s) if approach_s > 0 else []
+    settle = readings(cfg.squeeze_settle_s)
     tail = settle[len(settle) // 2 :]
     steady = np.mean([s.squeeze_force_n for s in tail], axis=0)
     gap = np.mean([s.palm_gap_m for s in tail], axis=0)
     before = settle[-1]
     backend.lift_to(before.lift_z_m + cfg.lift_height_m, cfg.lift_duration_s)
-    readings += settle + sample(backend, cfg.lift_duration_s, cfg.samples)
+    lifted = readings(cfg.lift_duration_s)
     if cfg.hold_s > 0:
-        readings += sample(backend, cfg.hold_s, cfg.samples)
-    end = readings[-1]
-    strain = np.max([1.0 - x_extent(s) / width0 for s in readings], axis=0)
+        lifted += readings(cfg.hold_s)
+    squeezed += settle
+    end = lifted[-1]
+    strain = np.array(strains)  # (R, B), one row per reading, squeezed then lifted
+    trails = np.array([(s.lift_z_m - before.lift_z_m) - (s.lowest_z_m - before.lowest_z_m)
+                       for s in lifted])
+    # Held until the object first trails by more than the tolerance (then it stays lost).
+    lost = np.cumsum(trails > cfg.slip_tolerance_m, axis=0) > 0
+    held = np.vstack([np.ones((len(squeezed), b), dtype=bool), ~lost])
+    held_strain = np.max(np.where(held, strain, -np.inf), axis=0)
     risen = end.lowest_z_m - before.lowest_z_m
-    trail = (end.lift_z_m - before.lift_z_m) - risen
+    trail = trails[-1]
     wall = time.perf_counter() - wall0
     outcomes = []
     for i in range(b):
-        if strain[i] > spec.strain_limit:
+        if held_strain[i] > spec.strain_limit:
             kind = "crushed"
         elif risen[i] < cfg.drop_fraction * cfg.lift_height_m:
             kind = "dropped"
@@ -178,9 +249,10 @@ def grasp_trial(
                 steady_force_n=float(steady[i]),
                 palm_travel_m=float((width0[i] - gap[i]) / 2.0),
                 lift_height_m=float(risen[i]),
-                max_strain=float(strain[i]),
+                max_strain=float(strain[:, i].max()),
                 wall_time_s=wall / b,
                 sim_time_s=float(end.time_s - rest.time_s),
+                held_strain=float(held_strain[i]),
             )
         )
     return outcomes

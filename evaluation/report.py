@@ -109,12 +109,21 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
     ax.legend(fontsize=8)
     plots["refinement"] = save_figure(fig, out / "refinement.png")
 
+    c = results["counts"]
+    pr = results["probe"]
     md = ["# softgrasp evaluation", "",
-          f"Run `{results['run']}` on {results['n_objects']} test objects from"
-          f" `{results['objects']}` ({results['backend']} backend).", "",
-          _markdown_table(results), "",
-          f"Probe: median |D error| {100 * results['probe']['median_abs_d_error']:.1f}%,"
-          f" 90th percentile {100 * results['probe']['p90_abs_d_error']:.1f}%."
+          f"Run `{results['run']}` on test objects from `{results['objects']}`"
+          f" ({results['backend']} backend): {c['requested']} requested, {c['scored']} scored,"
+          f" {c['infeasible']} infeasible, {c['probe_failed']} whose probe failed.", "",
+          *[f"- not scored: {e['shape']} `{e['object']}`: {e['reason']}"
+            for e in c["excluded"]],
+          "", methods_table_markdown(results), "",
+          *[f"- {name} not evaluated: {why}" for name, why in results["methods_skipped"].items()],
+          "", f"table_recursive is scored {results['table_recursive_scoring']}.", "",
+          f"Probe over {pr['n']} probed objects: |D error| median {_pct(pr['median_abs_d_error'])},"
+          f" 90th percentile {_pct(pr['p90_abs_d_error'])}, maximum"
+          f" {_pct(pr['max_abs_d_error'])}; above 10%: {_pct(pr['share_abs_d_error_above_10pct'])}"
+          f" of objects, above 50%: {_pct(pr['share_abs_d_error_above_50pct'])}."
           f" Queries outside the table's hull: {100 * results['outside_table_hull_rate']:.0f}%.",
           "", "## Deformability (the paper's Fig. 5) and its error", "",
           f"![deformability]({plots['deformability']})", "",
@@ -130,9 +139,14 @@ def _pct(v: float | None) -> str:
     return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:.1f}%"
 
 
-def _markdown_table(results: dict[str, Any]) -> str:
-    rows = ["| method | success | 95% interval | median excess | p90 excess | slip | drop |"
-            " crush | decision |", "|---|---|---|---|---|---|---|---|---|"]
+def methods_table_markdown(results: dict[str, Any], timing: bool = True) -> str:
+    """The methods table of report.md and of the README (generated, never typed).
+
+    ``timing=False`` leaves out the decision time, the one column a rerun cannot repeat.
+    """
+    rows = ["| method | success | 95% interval | median excess | p90 excess | max excess |"
+            " slip | drop | crush |" + (" decision |" if timing else ""),
+            "|---|---|---|---|---|---|---|---|---|" + ("---|" if timing else "")]
     for m in METHODS:
         r = results["methods"].get(m)
         if r is None:
@@ -140,8 +154,10 @@ def _markdown_table(results: dict[str, Any]) -> str:
         lo, hi = r["success_ci95"]
         rows.append(f"| {m} | {_pct(r['success_rate'])} | {_pct(lo)}–{_pct(hi)} |"
                     f" {_pct(r['median_excess_force'])} | {_pct(r['p90_excess_force'])} |"
+                    f" {_pct(r['max_excess_force'])} |"
                     f" {_pct(r['slip_rate'])} | {_pct(r['drop_rate'])} |"
-                    f" {_pct(r['crush_rate'])} | {1e3 * r['decision_time_s']:.2f} ms |")
+                    f" {_pct(r['crush_rate'])} |"
+                    + (f" {1e3 * r['decision_time_s']:.2f} ms |" if timing else ""))
     return "\n".join(rows)
 
 
@@ -149,7 +165,9 @@ def print_summary(results: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    t = Table(title=f"{results['n_objects']} test objects from {results['objects']}")
+    c = results["counts"]
+    t = Table(title=f"{c['scored']} of {c['requested']} test objects from {results['objects']}"
+                    f" scored ({c['requested'] - c['scored']} not: see report.md)")
     for col in ("method", "success", "95% CI", "median excess", "p90 excess", "slip", "drop",
                 "crush", "decision ms"):
         t.add_column(col, justify="right" if col != "method" else "left")

@@ -18,15 +18,14 @@ import numpy as np
 
 from agents.learning_table import LearningTable
 from envs.objects import ObjectSpec
-from envs.oracle import coulomb_force_n
 from envs.oracle_labels import OracleLabel
 from envs.parallel import map_jobs
 from envs.rig import RigSetup
-from envs.trial import GraspOutcome, TrialSettings
+from envs.trial import GraspOutcome
 
 Z_95 = 1.959963984540054  # two-sided 95% normal quantile
 METHODS = ("table_nearest", "table_interpolated", "table_recursive", "sb3",
-           "coulomb_baseline", "max_force")
+           "coulomb_baseline", "weight_ratio", "fos_baseline", "max_force")
 
 
 def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
@@ -39,13 +38,6 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     lo = 0.0 if successes == 0 else max(0.0, centre - half)
     hi = 1.0 if successes == n else min(1.0, centre + half)
     return (lo, hi)
-
-
-def coulomb_command_n(weight_n: float, trial: TrialSettings, nominal_friction: float) -> float:
-    """The Coulomb baseline: the rigid two-palm estimate from the measured weight and an
-    assumed friction, W (1 + a_max / g) / (2 mu_nominal)."""
-    return coulomb_force_n(nominal_friction, weight_n=weight_n,
-                           accel_m_s2=trial.lift_peak_accel_m_s2())
 
 
 @dataclass(frozen=True)
@@ -81,11 +73,17 @@ def score(outcomes: Sequence[GraspOutcome], oracle_n: Sequence[float],
         "success_ci95": [lo, hi],
         "median_excess_force": float(np.median(excess)) if len(excess) else None,
         "p90_excess_force": float(np.percentile(excess, 90)) if len(excess) else None,
+        "max_excess_force": float(np.max(excess)) if len(excess) else None,
         "slip_rate": sum(o.slipped for o in outcomes) / n if n else 0.0,
         "drop_rate": sum(o.dropped for o in outcomes) / n if n else 0.0,
         "crush_rate": sum(o.crushed for o in outcomes) / n if n else 0.0,
+        "diverged_rate": sum(o.outcome == "diverged" for o in outcomes) / n if n else 0.0,
         "decision_time_s": float(np.median(decision_time_s)) if len(decision_time_s) else 0.0,
     }
+
+
+PREQUENTIAL = ("prequential: each test object is scored with the table as it stood before"
+               " that object's own grasp refined it (round 0 of the stream)")
 
 
 def recursive_refinement(
@@ -95,18 +93,20 @@ def recursive_refinement(
     rounds: int,
     progress: bool = True,
 ) -> tuple[list[GraspOutcome], list[float], list[dict[str, Any]]]:
-    """Use the table on the test stream ``rounds`` times, refining it after every grasp.
+    """Use the table on the test stream, refining it after every grasp, ``rounds`` + 1 times.
 
-    Returns the last round's outcomes and decision times, and one summary per round (round
-    0 is the table as built, scored on the same stream before any update).
+    Returns round 0's outcomes and decision times: each object was grasped with the table as
+    it stood before that object's own grasp updated it (prequential, :data:`PREQUENTIAL`).
+    The curve has one summary per pass; passes 1 and later revisit objects the table has
+    already learned from, so they measure test-time adaptation, not generalisation.
     """
     from tqdm.auto import tqdm
 
     curve = []
-    outcomes: list[GraspOutcome] = []
-    times: list[float] = []
+    first: tuple[list[GraspOutcome], list[float]] = ([], [])
     oracle = [lab.force_n for lab in labels]
-    bar = tqdm(total=rounds * len(labels), desc="recursive refinement", disable=not progress)
+    bar = tqdm(total=(rounds + 1) * len(labels), desc="recursive refinement",
+               disable=not progress)
     try:
         for r in range(rounds + 1):
             outcomes, times = [], []
@@ -116,13 +116,14 @@ def recursive_refinement(
                 times.append(time.perf_counter() - t0)
                 (res,) = rig.grasp_trials(lab.spec, (cmd,))
                 outcomes.append(res)
-                if r < rounds:
-                    table.update(lab.observation, cmd, res.outcome, res.palm_travel_m)
-                    bar.update()
+                table.update(lab.observation, cmd, res.outcome, res.palm_travel_m)
+                bar.update()
+            if r == 0:
+                first = (outcomes, times)
             curve.append({"round": r, **score(outcomes, oracle, times)})
     finally:
         bar.close()
-    return outcomes, times, curve
+    return first[0], first[1], curve
 
 
 def decide(method: Callable[[np.ndarray], float], labels: Sequence[OracleLabel]

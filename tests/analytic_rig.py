@@ -14,6 +14,8 @@ from envs.physics.base import GRAVITY_M_S2, Sensors, as_batch, lift_profile
 
 
 class AnalyticRig:
+    supports_batching = True
+
     def __init__(self, stiffness_n_per_m: float, damping_n_s_per_m: float = 0.0,
                  batch_size: int = 1, dt_s: float = 1e-3) -> None:
         self.d = stiffness_n_per_m
@@ -105,6 +107,17 @@ class AnalyticRig:
                 self.obj_z > 0, 0.0, np.maximum(self.spec.mass_kg * GRAVITY_M_S2 - self.unload, 0)
             ),
         )
+
+    def positions_m(self) -> np.ndarray:
+        """(B, 8, 3) the corners of the box the sensors report."""
+        s = self.sensors()
+        lo, hi = s.bbox_min_m, s.bbox_max_m
+        corners = [np.stack([(hi if i & 1 else lo)[:, 0], (hi if i & 2 else lo)[:, 1],
+                             (hi if i & 4 else lo)[:, 2]], 1) for i in range(8)]
+        return np.stack(corners, 1)
+
+    def render_rgb(self, width: int = 320, height: int = 240) -> np.ndarray:
+        return np.zeros((height, width, 3), dtype=np.uint8)
 
     def cache_key(self) -> str:
         return f"analytic d={self.d!r} c={self.c!r} dt={self._dt!r}"

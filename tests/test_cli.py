@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from envs.objects import OBJECTS_DIR
+from evaluation.results import METHOD_FIELDS, RESULTS_SCHEMA, schema_markdown
 from evaluation.scoring import METHODS, wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,8 +24,6 @@ sb3: {total_timesteps: 16, n_envs: 1, pretrain_epochs: 20, batch_size: 8, prefil
       critic_pretrain_steps: 50}
 evaluate: {objects: unseen, n_objects: 4, refine_rounds: 1}
 """
-RESULT_KEYS = {"success_rate", "success_ci95", "median_excess_force", "p90_excess_force",
-               "slip_rate", "drop_rate", "crush_rate", "decision_time_s"}
 
 
 def run(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
@@ -65,17 +64,26 @@ def test_evaluate_writes_results_and_report(tiny_run, tmp_path):
     out = tmp_path / "report"
     proc = run(str(ROOT / "evaluate.py"), "--run", str(tiny_run), "--out", str(out),
                "--workers", "2", "--no-progress")
-    results = json.loads((out / "results.json").read_text())
+    results = json.loads((out / "results.json").read_text())  # strict JSON: no NaN
+    assert set(results) == set(RESULTS_SCHEMA)
     assert set(results["methods"]) == set(METHODS)
     for name, r in results["methods"].items():
-        assert RESULT_KEYS <= set(r), name
+        assert set(r) == set(METHOD_FIELDS), name
         assert 0.0 <= r["success_ci95"][0] <= r["success_rate"] <= r["success_ci95"][1] <= 1.0
+        assert r["n"] == results["counts"]["scored"]
+    c = results["counts"]
+    assert c["requested"] == 4 and c["scored"] + len(c["excluded"]) == c["requested"]
     assert results["methods"]["max_force"]["median_excess_force"] > 0.5
+    assert results["provenance"]["commands"][0].startswith("python train.py")
     for name in ("per_object.csv", "report.md", "deformability.png", "commands.png",
                  "methods.png", "refinement.png"):
         assert (out / name).is_file(), name
     assert "table_interpolated" in proc.stdout
-    assert len((out / "per_object.csv").read_text().splitlines()) == results["n_objects"] + 1
+    assert len((out / "per_object.csv").read_text().splitlines()) == c["requested"] + 1
+
+
+def test_the_readme_shows_the_results_schema():
+    assert schema_markdown() in (ROOT / "README.md").read_text()
 
 
 def test_evaluate_on_a_mesh_never_seen_in_training(tiny_run, tmp_path):
@@ -84,7 +92,7 @@ def test_evaluate_on_a_mesh_never_seen_in_training(tiny_run, tmp_path):
         str(OBJECTS_DIR / "mesh_test.yaml"), "--out", str(out), "--workers", "1",
         "--no-progress")
     results = json.loads((out / "results.json").read_text())
-    assert results["n_objects"] == 3
+    assert results["counts"]["requested"] == 3
     assert "mesh" in (out / "per_object.csv").read_text()
 
 

@@ -90,7 +90,7 @@ def test_documented_info_keys_are_exactly_the_ones_set():
     *_, info = env.step(np.array([0.0], dtype=np.float32))
     documented = _documented_info_keys()
     assert len(documented) >= 10
-    assert documented == set(info) - {"error"}
+    assert documented == set(info)
     assert info["outcome"] in ("success", "slipped", "dropped", "crushed")
     env.close()
 

@@ -191,3 +191,125 @@ def test_vtk_round_trip_through_pybullet(tmp_path, shape, size, capfd):
         client.disconnect()
     assert n == lat.num_particles
     np.testing.assert_allclose(np.asarray(nodes), lat.points, atol=1e-6)
+
+
+# -- rigidity: particles the springs cannot hold are left out and recorded ---------------------
+def _cube_idx(n: int, lo=(0, 0, 0)) -> np.ndarray:
+    g = np.stack(np.meshgrid(*(np.arange(n),) * 3, indexing="ij"), -1).reshape(-1, 3)
+    return g + np.asarray(lo)
+
+
+def _held(idx: np.ndarray) -> np.ndarray:
+    """Per particle of the lattice points ``idx``, why it is dropped ("" when kept)."""
+    from envs.lattice import _springs
+    from envs.lattice_rigidity import REASONS, held_particles
+
+    springs = _springs(idx, SPRING_SETS)[0]
+    held = held_particles(idx, springs, idx * 0.01)
+    return np.array([REASONS[r] if r >= 0 else "" for r in held.reason])
+
+
+def test_a_cube_loses_nothing():
+    assert (_held(_cube_idx(3)) == "").all()
+    lat = discretize(make("box", (0.04, 0.03, 0.05)), alpha_m=0.01)
+    assert lat.dropped_particles == 0 and lat.dropped_reasons == ()
+    assert lat.dropped_points.shape == (0, 3)
+    assert lat.rigidity_note() == ""
+
+
+def test_a_particle_dangling_on_one_spring_is_dropped():
+    from envs.lattice import _springs
+
+    idx = np.concatenate([_cube_idx(3), [[1, 1, 4]]])  # on (1, 1, 2) by one bending spring
+    assert len(_springs(idx, SPRING_SETS)[0]) == len(_springs(_cube_idx(3), SPRING_SETS)[0]) + 1
+    reasons = _held(idx)
+    assert (reasons[:27] == "").all() and reasons[27] == "under-held"
+
+
+def test_a_chain_of_under_held_particles_goes_one_after_the_other():
+    from envs.lattice_rigidity import REASONS, held_particles
+
+    # A = particle 4 has springs to 0 and 1 of the tetrahedron {0, 1, 2, 3} and one to
+    # B = particle 5, which hangs on A alone. A spans 3D only through B: once B is dropped,
+    # A is under-held too.
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, -1], [0, 1, -1]])
+    tet = list(itertools.combinations(range(4), 2))
+    springs = np.array(tet + [(4, 0), (4, 1), (4, 5)])
+    held = held_particles(pts, springs, pts * 0.01)
+    assert held.keep.tolist() == [True] * 4 + [False, False]
+    assert [REASONS[r] for r in held.reason[4:]] == ["under-held"] * 2
+
+
+def test_a_body_on_a_hinge_is_dropped():
+    from envs.lattice import _springs
+    from envs.lattice_rigidity import REASONS, held_particles, zero_energy_modes
+
+    # A 2x2x2 cube and a tetrahedron {A, B, E, F} sharing its edge A-B: each particle's
+    # springs span 3D, yet the tetrahedron turns about A-B.
+    cube = _cube_idx(2, lo=(0, 1, 1))
+    a, b = (int(np.flatnonzero((cube == p).all(axis=1))[0]) for p in ([0, 1, 1], [1, 1, 1]))
+    idx = np.concatenate([cube, [[0, 0, 1], [0, 1, 0]]])
+    e, f = 8, 9
+    springs = np.concatenate([_springs(cube, SPRING_SETS)[0],
+                              [(e, a), (e, b), (f, a), (f, b), (e, f)]])
+    pts = idx * 0.01
+    assert zero_energy_modes(pts, springs) == 7  # the turn about A-B
+    cube_mask = np.arange(10) < 8  # a known rigid body collapses to its 6 motions: same count
+    assert zero_energy_modes(pts, springs, rigid=cube_mask) == 7
+    held = held_particles(idx, springs, pts)
+    assert held.keep.tolist() == [True] * 8 + [False, False]
+    assert [REASONS[r] for r in held.reason[8:]] == ["hinged"] * 2
+    keep = held.keep
+    renumber = np.cumsum(keep) - 1
+    kept = springs[keep[springs].all(axis=1)]
+    assert zero_energy_modes(pts[keep], renumber[kept]) == 6
+
+
+def test_coarse_ellipsoid_drops_its_fin_and_records_it():
+    from envs.lattice_rigidity import RIGID_BODY_MODES, zero_energy_modes
+    from envs.physics.stiffness import static_stiffness_n_per_m
+
+    spec = make("ellipsoid", (0.02, 0.06, 0.04))
+    lat = discretize(spec, alpha_m=0.008)  # the y tips are one x layer thick: a fin
+    assert lat.dropped_particles == 4 and set(lat.dropped_reasons) == {"under-held"}
+    assert lat.num_particles == 40
+    np.testing.assert_allclose(np.abs(lat.dropped_points[:, 1]), 0.028, atol=1e-12)
+    assert np.all(lat.dropped_points[:, 0] == 0.0)
+    assert "4 of 44 lattice particles" in lat.rigidity_note()
+    assert lat.particle_mass_kg * lat.num_particles == pytest.approx(spec.mass_kg, rel=1e-12)
+    assert zero_energy_modes(lat.points, lat.springs) == RIGID_BODY_MODES
+    assert np.isfinite(static_stiffness_n_per_m(lat))
+    assert lat.points[:, 2].min() == 0.0
+    assert (lat.points[:, 0].min() + lat.points[:, 0].max()) == pytest.approx(0.0, abs=1e-15)
+    # Fewer springs make a mechanism by design: that lattice is left as built.
+    partial = discretize(spec, alpha_m=0.008, spring_sets=("structural", "bending"))
+    assert partial.num_particles == 44 and partial.dropped_particles == 0
+    with pytest.raises(ValueError, match=r"held rigidly \(6 more are not\)"):
+        discretize(spec, alpha_m=0.015)
+
+
+def test_density_alpha_is_refined_when_dropping_leaves_too_few():
+    size = (0.02, 0.06, 0.04)
+    mass = 0.005 / 0.008**3 * make("ellipsoid", size).volume_m3()  # density alpha = 8 mm
+    spec = make("ellipsoid", size, mass_kg=mass)
+    lat = discretize(spec)
+    assert lat.alpha_m == pytest.approx(0.008)
+    assert (lat.num_particles, lat.dropped_particles) == (40, 4)
+    # 44 grid points would pass min_particles=42; the 40 held ones do not: refine.
+    fine = discretize(spec, min_particles=42)
+    assert fine.alpha_m < 0.008 and fine.num_particles >= 42
+    # ... and so does a stricter share of dropped particles.
+    assert discretize(spec, max_dropped_fraction=0.05).alpha_m < 0.008
+    for bad in (-0.1, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="max_dropped_fraction"):
+            discretize(spec, max_dropped_fraction=bad)
+
+
+@pytest.mark.parametrize("family", ["train", "unseen"])
+def test_family_objects_lose_no_particle(family):
+    from envs.objects import ObjectFamily
+
+    rng = np.random.default_rng(0)
+    fam = ObjectFamily.load(family)
+    for _ in range(30):
+        assert discretize(fam.sample(rng)).dropped_particles == 0

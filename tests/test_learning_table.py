@@ -93,7 +93,16 @@ def test_failure_raises_and_far_objects_are_inserted():
     n = len(table)
     assert table.update(obs(40.0, 90000.0), 50.0, "success") == "inserted"
     assert len(table) == n + 1 and table.source[-1] == "refined"
-    assert table.retrieve(obs(40.0, 90000.0)).force_n == pytest.approx(50.0 * 1.05, rel=1e-6)
+
+
+def test_a_far_success_is_stored_without_a_second_margin():
+    # The command that succeeded already carried the safety margin (it came from
+    # retrieve): retrieving at the same keys must give that command back, not the command
+    # times (1 + margin) again.
+    table = LearningTable.build(synthetic_labels(40), NAMES, TableSettings(safety_margin=0.1))
+    far = obs(40.0, 90000.0)
+    assert table.update(far, 50.0, "success") == "inserted"
+    assert table.retrieve(far).force_n == pytest.approx(50.0, rel=1e-9)
 
 
 def test_save_load_round_trip(tmp_path):
@@ -144,4 +153,4 @@ def test_mismatched_observations_and_settings_are_refused():
 def test_an_empty_table_takes_its_first_grasp_as_an_entry():
     table = LearningTable(TableSettings(), NAMES)
     assert table.update(obs(1.5, 1500.0), 2.0, "success") == "inserted"
-    assert len(table) == 1 and table.retrieve(obs(1.5, 1500.0)).force_n == pytest.approx(2.1)
+    assert len(table) == 1 and table.retrieve(obs(1.5, 1500.0)).force_n == pytest.approx(2.0)

@@ -7,4 +7,5 @@ mass_kg: {low: 0.05, high: 0.30, scale: log}
 spring_stiffness_n_per_m: {low: 200.0, high: 2000.0, scale: log}
 spring_damping_n_s_per_m: {low: 0.0, high: 0.2}
 friction: 0.6                                      # effective palm–object Coulomb coefficient
+nominal_friction: 0.6                              # documented for the family: the baselines assume it
 strain_limit: 0.15

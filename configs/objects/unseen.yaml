@@ -8,4 +8,5 @@ mass_kg: {low: 0.04, high: 0.40, scale: log}
 spring_stiffness_n_per_m: {low: 150.0, high: 3000.0, scale: log}
 spring_damping_n_s_per_m: {low: 0.0, high: 0.2}
 friction: 0.6
+nominal_friction: 0.6                              # documented for the family: the baselines assume it
 strain_limit: 0.15

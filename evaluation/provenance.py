@@ -1,0 +1,36 @@
+"""Where a result came from: the command line and the git commit of the code that ran it."""
+
+from __future__ import annotations
+
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+PROVENANCE_FILE = "provenance.json"
+"""Written by train.py into the run directory; evaluate.py copies it into results.json."""
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                             timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip()
+
+
+def provenance(argv: list[str] | None = None) -> dict[str, Any]:
+    """``{"command", "commit", "dirty"}`` for this process (commit None outside git)."""
+    args = sys.argv if argv is None else argv
+    script = Path(args[0])
+    try:
+        script = script.resolve().relative_to(ROOT)
+    except ValueError:
+        pass
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return {"command": shlex.join(["python", str(script), *args[1:]]),
+            "commit": _git("rev-parse", "--short=12", "HEAD"),
+            "dirty": bool(status) if status is not None else None}

@@ -1,0 +1,148 @@
+"""What evaluate.py writes: results.json (its schema), per_object.csv, and the counts.
+
+Every requested test object is counted: it is either scored (feasible: some force lifted
+it without crushing it) or excluded with its reason, and per_object.csv has one row for
+each requested object with the evidence.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.files import atomic_write_text
+from envs.oracle_labels import OracleLabel
+from envs.trial import GraspOutcome
+
+SCHEMA_VERSION = 2
+# |D error| thresholds whose exceedance shares results.json reports (the tail, not only p90).
+D_ERROR_THRESHOLDS = (0.10, 0.50)
+
+METHOD_FIELDS = ("n", "success_rate", "success_ci95", "median_excess_force",
+                 "p90_excess_force", "max_excess_force", "slip_rate", "drop_rate",
+                 "crush_rate", "diverged_rate", "decision_time_s")
+"""Keys of each ``methods[NAME]`` entry."""
+
+RESULTS_SCHEMA: dict[str, str] = {
+    "schema_version": "int (2)",
+    "run": "str: the run directory, relative to the working directory",
+    "objects": "str: the test family or objects file",
+    "backend": "str: the physics backend of the trials",
+    "sb3_trained_on": "str | null",
+    "counts": "{requested, scored, infeasible, probe_failed: int, excluded: [{object, shape,"
+              " reason}]}",
+    "methods": "{NAME: {" + ", ".join(METHOD_FIELDS) + "}}",
+    "methods_skipped": "{NAME: reason}",
+    "probe": "{n, median_abs_d_error, p90_abs_d_error, max_abs_d_error,"
+             " share_abs_d_error_above_10pct, share_abs_d_error_above_50pct}",
+    "table_recursive_scoring": "str: how table_recursive was scored",
+    "refinement_curve": "[{round, ...the method fields...}]",
+    "baselines": "{nominal_friction, weight_ratio_f_over_w}",
+    "outside_table_hull_rate": "float",
+    "provenance": "{commands: [train, evaluate], commit, train_commit: str | null,"
+                  " dirty: bool}",
+    "wall_time_s": "float",
+}
+"""Top-level keys of results.json and what each holds (README's schema is made from it)."""
+
+
+def schema_markdown() -> str:
+    """The schema as the README shows it."""
+    lines = ["```text", "{"]
+    lines += [f'  "{k}": {v},' for k, v in RESULTS_SCHEMA.items()]
+    lines[-1] = lines[-1].rstrip(",")
+    return "\n".join([*lines, "}", "```"])
+
+
+def object_counts(labels: Sequence[OracleLabel]) -> dict[str, Any]:
+    """How many objects were requested, scored, and left out, with each one's reason."""
+    excluded = [{"object": lab.spec.content_hash(), "shape": lab.spec.shape,
+                 "reason": lab.infeasible_reason or "infeasible"}
+                for lab in labels if not lab.feasible]
+    return {
+        "requested": len(labels),
+        "scored": sum(lab.feasible for lab in labels),
+        "infeasible": sum((not lab.feasible) and lab.probe_ok for lab in labels),
+        "probe_failed": sum(not lab.probe_ok for lab in labels),
+        "excluded": excluded,
+    }
+
+
+def probe_error_summary(measured: Sequence[float], truth: Sequence[float]) -> dict[str, Any]:
+    """|D/D_true - 1| over the probed objects: median, p90, the maximum and tail shares."""
+    err = np.abs(np.asarray(measured, dtype=float) / np.asarray(truth, dtype=float) - 1.0)
+    out: dict[str, Any] = {"n": int(len(err))}
+    if len(err) == 0:
+        return {**out, "median_abs_d_error": None, "p90_abs_d_error": None,
+                "max_abs_d_error": None,
+                **{_share_key(t): None for t in D_ERROR_THRESHOLDS}}
+    out.update(median_abs_d_error=float(np.median(err)),
+               p90_abs_d_error=float(np.percentile(err, 90)),
+               max_abs_d_error=float(np.max(err)))
+    for t in D_ERROR_THRESHOLDS:
+        out[_share_key(t)] = float(np.mean(err > t))
+    return out
+
+
+def _share_key(threshold: float) -> str:
+    return f"share_abs_d_error_above_{round(100 * threshold)}pct"
+
+
+def evidence(lab: OracleLabel) -> str:
+    """The oracle's trials in one cell: counts by outcome, and the decisive forces."""
+    if not lab.probe_ok:
+        return str(lab.probe.get("error", "probe failed")) if lab.probe else "probe failed"
+    counts = Counter(o for _, o in lab.trial_outcomes)
+    wins = [f for f, o in lab.trial_outcomes if o == "success"]
+    crushes = [f for f, o in lab.trial_outcomes if o == "crushed"]
+    parts = [f"{n} {o}" for o, n in sorted(counts.items())]
+    if wins:
+        parts.append(f"lowest success {min(wins):.3f} N")
+    if crushes:
+        parts.append(f"lowest crush {min(crushes):.3f} N")
+    return "; ".join(parts)
+
+
+def write_per_object(path: Path, labels: Sequence[OracleLabel], d_true: Sequence[float],
+                     methods: Sequence[str], outcomes: Mapping[str, Sequence[GraspOutcome]],
+                     outside: Sequence[bool]) -> None:
+    """One row per requested object; method columns are empty for excluded objects.
+
+    ``outcomes[m]`` and ``outside`` list the scored (feasible) objects in ``labels`` order.
+    """
+    cols = ["object", "shape", "mass_kg", "spring_stiffness_n_per_m",
+            "spring_damping_n_s_per_m", "friction", "scored", "reason", "evidence",
+            "weight_n", "measured_d_n_per_m", "true_d_n_per_m", "oracle_force_n",
+            "crush_force_n", "outside_hull"]
+    for m in methods:
+        cols += [f"{m}_command_n", f"{m}_outcome"]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(cols)
+    k = 0
+    for i, lab in enumerate(labels):
+        s = lab.spec
+        row = [s.content_hash(), s.shape, s.mass_kg, s.spring_stiffness_n_per_m,
+               s.spring_damping_n_s_per_m, s.friction, lab.feasible,
+               lab.infeasible_reason or "", evidence(lab),
+               float(lab.observation[0]) if lab.probe_ok else "",
+               float(lab.observation[1]) if lab.probe_ok else "",
+               d_true[i] if math.isfinite(d_true[i]) else "",
+               lab.force_n if lab.feasible else "",
+               lab.crush_force_n if math.isfinite(lab.crush_force_n) else ""]
+        if lab.feasible:
+            row.append(outside[k])
+            for m in methods:
+                row += [outcomes[m][k].command, outcomes[m][k].outcome]
+            k += 1
+        else:
+            row += [""] * (1 + 2 * len(methods))
+        w.writerow(row)
+    atomic_write_text(path, buf.getvalue())
