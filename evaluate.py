@@ -19,6 +19,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -27,6 +28,7 @@ from agents.learning_table import LearningTable
 from envs.files import atomic_write_json
 from envs.objects import ObjectFamily, load_objects_file
 from envs.oracle_labels import OracleLabel, feasible, label_objects
+from envs.rig import RigSetup
 from envs.squeeze_lift import SqueezeLiftEnv
 from evaluation.baselines import (
     coulomb_command_n,
@@ -34,7 +36,15 @@ from evaluation.baselines import (
     training_force_ratio,
     weight_ratio_command_n,
 )
-from evaluation.config import load_config
+from evaluation.cli import (
+    UsageError,
+    add_debug_flag,
+    checked,
+    non_negative_int,
+    positive_int,
+    setup_logging,
+)
+from evaluation.config import TrainConfig, load_config
 from evaluation.provenance import PROVENANCE_FILE, provenance
 from evaluation.report import print_summary, write_report
 from evaluation.results import SCHEMA_VERSION, object_counts, probe_error_summary, write_per_object
@@ -56,14 +66,45 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--run", type=Path, required=True, help="a run directory from train.py")
     p.add_argument("--objects", default=None,
                    help="family name or YAML (family or 'objects:' list); default: the run's")
-    p.add_argument("--n-objects", type=int, default=None, help="objects drawn from a family")
-    p.add_argument("--seed", type=int, default=None, help="seed of the drawn objects")
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--n-objects", type=positive_int, default=None,
+                   help="objects drawn from a family (>= 1)")
+    p.add_argument("--seed", type=non_negative_int, default=None,
+                   help="seed of the drawn objects")
+    p.add_argument("--workers", type=positive_int, default=2, help="processes (>= 1)")
     p.add_argument("--out", type=Path, required=True, help="report directory")
     p.add_argument("--cache-dir", type=Path, default=None,
                    help="oracle label cache (default: the run's ../oracle_cache)")
     p.add_argument("--no-progress", action="store_true")
+    add_debug_flag(p)
     return p.parse_args(argv)
+
+
+def prepare(args: argparse.Namespace) -> tuple[TrainConfig, LearningTable, list, list, Any]:
+    """Check the run, the objects and --out before any work; return the run's config, table,
+    training labels, the test specs and the SB3 agent (None when the run has none)."""
+    run: Path = args.run
+    for name in ("config.yaml", "learning_table.json", "labels.json"):
+        if not (run / name).is_file():
+            raise UsageError(f"--run {run} holds no {name}: is it a train.py run directory?")
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out {args.out} is a file, not a report directory")
+    cfg = load_config(run / "config.yaml")
+    table = LearningTable.load(run / "learning_table.json")
+    train_labels = [OracleLabel.from_dict(d) for d in json.loads((run / "labels.json")
+                                                                 .read_text())]
+    specs = test_objects(args.objects or cfg.evaluate.objects,
+                         args.n_objects or cfg.evaluate.n_objects,
+                         cfg.evaluate.seed if args.seed is None else args.seed)
+    sb3 = None
+    if (run / "sb3_model.zip").is_file():
+        from agents.sb3_regressor import SB3Regressor
+
+        sb3 = SB3Regressor.load(run)
+    elif (run / "state.json").is_file() and json.loads(
+            (run / "state.json").read_text()).get("sb3") == "done":
+        raise UsageError(f"{run}: its state says the SB3 agent was trained, but"
+                         " sb3_model.zip is missing")
+    return cfg, table, train_labels, specs, sb3
 
 
 def test_objects(source: str, n: int, seed: int) -> list:
@@ -80,33 +121,23 @@ def test_objects(source: str, n: int, seed: int) -> list:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    setup_logging()
     progress = not args.no_progress
     t_start = time.perf_counter()
 
-    # -- the run: its settings and learners ------------------------------------------------
-    if not (args.run / "config.yaml").is_file():
-        raise SystemExit(f"{args.run} holds no config.yaml: is it a train.py run directory?")
-    cfg = load_config(args.run / "config.yaml")
+    # -- the run: its settings and learners, and the test objects (all checked first) -------
+    cfg, table, train_labels, specs, sb3 = checked("evaluate.py", args.debug,
+                                                   lambda: prepare(args))
     env_kwargs = cfg.env_kwargs()
     rig = SqueezeLiftEnv(**env_kwargs).rig_setup
     max_force = cfg.env.max_force_n
-    table = LearningTable.load(args.run / "learning_table.json")
-    train_labels = [OracleLabel.from_dict(d)
-                    for d in json.loads((args.run / "labels.json").read_text())]
-    sb3, skipped = None, {}
-    if (args.run / "sb3_model.zip").is_file():
-        from agents.sb3_regressor import SB3Regressor
-
-        sb3 = SB3Regressor.load(args.run)
-    else:
-        skipped["sb3"] = f"{args.run} holds no sb3_model.zip (trained with --agents table?)"
+    skipped = {}
+    if sb3 is None:
+        skipped["sb3"] = f"{args.run} holds no sb3_model.zip (trained with --agents table)"
         LOG.warning("sb3 not evaluated: %s", skipped["sb3"])
 
     # -- test objects, their probe and oracle F* (every requested object is counted) ------
     source = args.objects or cfg.evaluate.objects
-    specs = test_objects(source, args.n_objects or cfg.evaluate.n_objects,
-                         cfg.evaluate.seed if args.seed is None else args.seed)
     cache = args.cache_dir or args.run.parent / "oracle_cache"
     requested = label_objects(specs, env_kwargs, workers=args.workers,
                               oracle_batch_size=cfg.oracle.batch_size,
@@ -167,9 +198,8 @@ def main(argv: list[str] | None = None) -> int:
 
     # -- scores and the probe's D error (every probed object, scored or not) ----------------
     methods = {m: score(outcomes[m], oracle, times[m]) for m in METHODS if m in outcomes}
-    probed = [lab for lab in requested if lab.probe_ok]
-    truth = {lab.spec.content_hash(): rig.ground_truth_deformability(lab.spec)
-             for lab in probed}
+    truth, no_truth = ground_truths(rig, [lab for lab in requested if lab.probe_ok])
+    probed = [lab for lab in requested if lab.spec.content_hash() in truth]
     d_true = [truth.get(lab.spec.content_hash(), math.nan) for lab in requested]
     results = {
         "schema_version": SCHEMA_VERSION,
@@ -180,8 +210,9 @@ def main(argv: list[str] | None = None) -> int:
         "counts": counts,
         "methods": methods,
         "methods_skipped": skipped,
-        "probe": probe_error_summary([float(lab.observation[d_idx]) for lab in probed],
-                                     [truth[lab.spec.content_hash()] for lab in probed]),
+        "probe": {**probe_error_summary([float(lab.observation[d_idx]) for lab in probed],
+                                        [truth[lab.spec.content_hash()] for lab in probed]),
+                  "no_truth": no_truth},
         "table_recursive_scoring": PREQUENTIAL,
         "refinement_curve": curve,
         "baselines": {"nominal_friction": mu_nominal, "weight_ratio_f_over_w": ratio},
@@ -200,6 +231,20 @@ def main(argv: list[str] | None = None) -> int:
     LOG.info("report: %s (results.json, per_object.csv, plots) in %.1f s", report,
              time.perf_counter() - t_start)
     return 0
+
+
+def ground_truths(rig: RigSetup, labels: list[OracleLabel]) -> tuple[dict[str, float],
+                                                                     list[dict]]:
+    """Each probed object's true D by content hash, and the objects whose truth could not
+    be computed (with why): one object's failure never stops the evaluation."""
+    truth, missing = {}, []
+    for lab in labels:
+        try:
+            truth[lab.spec.content_hash()] = rig.ground_truth_deformability(lab.spec)
+        except Exception as exc:  # noqa: BLE001 - reported per object in results.json
+            missing.append({"object": lab.spec.content_hash(), "shape": lab.spec.shape,
+                            "reason": f"{type(exc).__name__}: {exc}"})
+    return truth, missing
 
 
 def _provenance(run: Path) -> dict:

@@ -15,6 +15,7 @@ import hashlib
 import os
 import subprocess
 import sys
+import time
 import venv
 from pathlib import Path
 
@@ -27,9 +28,12 @@ def _venv_python() -> Path:
     return VENV / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
 
 
-def _run(*cmd: str | os.PathLike[str]) -> None:
-    print("+", " ".join(str(c) for c in cmd), flush=True)
+def _step(what: str, *cmd: str | os.PathLike[str]) -> None:
+    """Run one install step, saying what it does and how long it took."""
+    print(f"{what} ...", end=" ", flush=True)
+    t0 = time.perf_counter()
     subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
+    print(f"done in {time.perf_counter() - t0:.0f} s", flush=True)
 
 
 def ensure_venv() -> Path:
@@ -39,13 +43,18 @@ def ensure_venv() -> Path:
     stamp = VENV / ".installed"
     if py.exists() and stamp.exists() and stamp.read_text().strip() == digest:
         return py
+    t0 = time.perf_counter()
     if not py.exists():
-        print(f"creating virtualenv {VENV}", flush=True)
+        print(f"creating the virtualenv {VENV.relative_to(ROOT)} ...", end=" ", flush=True)
         venv.create(VENV, with_pip=True)
-    _run(py, "-m", "pip", "install", "--quiet", "--upgrade", "pip")
-    _run(py, "-m", "pip", "install", "--quiet", TORCH)
-    _run(py, "-m", "pip", "install", "--quiet", "-e", ".[dev]")
+        print("done", flush=True)
+    _step("upgrading pip", py, "-m", "pip", "install", "--quiet", "--upgrade", "pip")
+    _step(f"installing {TORCH} (its CPU build, before the project: no CUDA download)", py,
+          "-m", "pip", "install", "--quiet", TORCH)
+    _step("installing softgrasp and its dependencies (pip install -e '.[dev]')", py, "-m",
+          "pip", "install", "--quiet", "-e", ".[dev]")
     stamp.write_text(digest + "\n")
+    print(f"installed in {time.perf_counter() - t0:.0f} s", flush=True)
     return py
 
 

@@ -16,6 +16,7 @@ import csv
 import io
 import json
 import logging
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -28,7 +29,8 @@ from envs.files import atomic_write_json, atomic_write_text
 from envs.objects import ObjectFamily
 from envs.oracle_labels import OracleLabel, feasible, label_objects
 from envs.squeeze_lift import SqueezeLiftEnv
-from evaluation.config import TrainConfig, from_dict, load_config, to_dict
+from evaluation.cli import UsageError, add_debug_flag, checked, positive_int, setup_logging
+from evaluation.config import TrainConfig, load_config, to_dict
 from evaluation.provenance import PROVENANCE_FILE, provenance
 from evaluation.report import save_figure
 
@@ -41,19 +43,57 @@ SB3_CURVE_COLUMNS = ("success_rate", "mean_reward")
 LOG = logging.getLogger("softgrasp.train")
 
 
+DEFAULT_CONFIG = Path("configs/quick.yaml")
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--config", type=Path, default=Path("configs/quick.yaml"))
+    p.add_argument("--config", type=Path, default=None,
+                   help=f"experiment config (default {DEFAULT_CONFIG}; with --resume: the"
+                        " run's own, which a different --config may not replace)")
     p.add_argument("--out", type=Path, required=True, help="run directory")
     p.add_argument("--agents", default="table,sb3", help="comma-separated: table, sb3")
-    p.add_argument("--workers", type=int, default=2, help="processes for oracle labels")
+    p.add_argument("--workers", type=positive_int, default=2,
+                   help="processes for oracle labels (>= 1)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value, e.g. --set sb3.total_timesteps=500")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run")
     p.add_argument("--cache-dir", type=Path, default=None,
                    help="oracle label cache (default: <out>/../oracle_cache)")
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    add_debug_flag(p)
     return p.parse_args(argv)
+
+
+def prepare(args: argparse.Namespace) -> tuple[tuple[str, ...], TrainConfig, dict]:
+    """Check everything the user asked for before any work: agents, the run directory, the
+    config (every section, sb3's included) and --resume; return agents, config and state."""
+    agents = tuple(a.strip() for a in args.agents.split(",") if a.strip())
+    bad = [a for a in agents if a not in AGENTS]
+    if bad or not agents:
+        raise UsageError(f"--agents {args.agents!r}: choose from {AGENTS}")
+    run: Path = args.out
+    if run.exists() and not run.is_dir():
+        raise UsageError(f"--out {run} is a file, not a run directory")
+    saved = run / "config.yaml"
+    if not args.resume:
+        if run.exists() and any(run.iterdir()):
+            raise UsageError(f"{run} already holds a run: pass --resume to continue it, or a"
+                             " new --out")
+        return agents, load_config(args.config or DEFAULT_CONFIG, args.overrides), {}
+    if not saved.is_file():
+        raise UsageError(f"--resume: {run} holds no run (no config.yaml); drop --resume to"
+                         " start one there")
+    cfg = load_config(saved)
+    asked = load_config(args.config, args.overrides) if args.config else (
+        load_config(saved, args.overrides))
+    if to_dict(asked) != to_dict(cfg):
+        field = next(k for k in to_dict(cfg) if to_dict(cfg)[k] != to_dict(asked)[k])
+        raise UsageError(f"--resume continues the run's saved config {saved}, and the one"
+                         f" asked for differs from it (in {field!r}); drop --config/--set, or"
+                         " start a new --out")
+    state_path = run / "state.json"
+    return agents, cfg, json.loads(state_path.read_text()) if state_path.is_file() else {}
 
 
 def table_learning_curve(labels: list[OracleLabel], names: tuple[str, ...],
@@ -112,28 +152,19 @@ def plot_curves(run: Path, table_rows: list[dict], sb3_csv: Path | None) -> Path
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    agents = tuple(a.strip() for a in args.agents.split(",") if a.strip())
-    bad = [a for a in agents if a not in AGENTS]
-    if bad or not agents:
-        raise SystemExit(f"--agents {args.agents!r}: choose from {AGENTS}")
+    setup_logging()
+    agents, cfg, state = checked("train.py", args.debug, lambda: prepare(args))
     run: Path = args.out
     state_path = run / "state.json"
-    if run.exists() and any(run.iterdir()) and not args.resume:
-        raise SystemExit(f"{run} already holds a run: pass --resume to continue it, or a new"
-                         " --out")
-    state = json.loads(state_path.read_text()) if args.resume and state_path.is_file() else {}
 
     # -- settings, resolved and recorded ---------------------------------------------------------
-    if args.resume and (run / "config.yaml").is_file():
-        cfg = load_config(run / "config.yaml", args.overrides)
-    else:
-        cfg = load_config(args.config, args.overrides)
     run.mkdir(parents=True, exist_ok=True)
     atomic_write_text(run / "config.yaml", yaml.safe_dump(to_dict(cfg), sort_keys=False))
     if not args.resume or not (run / PROVENANCE_FILE).is_file():
         atomic_write_json(run / PROVENANCE_FILE, provenance())
-    LOG.info("run %s, config %s, seed %d", run, args.config, cfg.seed)
+    LOG.info("run %s, config %s, seed %d%s", run,
+             run / "config.yaml" if args.resume else args.config or DEFAULT_CONFIG, cfg.seed,
+             " (resumed)" if args.resume else "")
     env_kwargs = cfg.env_kwargs()
     names = SqueezeLiftEnv(**env_kwargs).observation_names
     cache_dir = args.cache_dir or run.parent / "oracle_cache"
@@ -181,9 +212,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], run: Path,
                state: dict, args: argparse.Namespace) -> Path:
-    from agents.sb3_regressor import SB3Regressor, SB3Settings
+    from agents.sb3_regressor import SB3Regressor
 
-    settings = from_dict(SB3Settings, {"seed": cfg.seed, **cfg.sb3}, "sb3")
+    settings = cfg.sb3_settings()
     checkpoint = run / "sb3_checkpoint"
     log_dir = run / "sb3_logs"
     if state.get("sb3") == "done" and (run / "sb3_model.zip").is_file():
@@ -203,6 +234,7 @@ def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], ru
         state["sb3"] = "interrupted"
         raise
     agent.save(run)
+    shutil.rmtree(checkpoint, ignore_errors=True)  # the finished model supersedes it
     state["sb3"] = "done"
     atomic_write_json(run / "sb3_summary.json", summary)
     LOG.info("SB3 agent (%s, trained on %s) -> %s", settings.algorithm, cfg.env.backend,

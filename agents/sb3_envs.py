@@ -121,12 +121,24 @@ class ProgressCallback(BaseCallback):
         self.commands: deque[float] = deque(maxlen=_PROGRESS_WINDOW)
         self.episodes = 0
         self._next_row = 0
+        self._last_row = -1
         self._t0 = time.perf_counter()
 
     def _on_training_start(self) -> None:
         self._t0 = time.perf_counter()
         self._next_row = self.num_timesteps + self.interval
-        if self.path is not None and not self.path.exists():
+        self._last_row = -1
+        if self.path is None:
+            return
+        if self.path.is_file():
+            # A resumed run continues the file: its episode count and clock go on.
+            with self.path.open(newline="") as fh:
+                rows = list(csv.DictReader(fh))
+            if rows:
+                self.episodes = int(rows[-1]["episodes"])
+                self._t0 -= float(rows[-1]["wall_s"])
+                self._last_row = int(rows[-1]["timesteps"])
+        else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             with self.path.open("w", newline="") as fh:
                 csv.writer(fh).writerow(PROGRESS_COLUMNS)
@@ -145,7 +157,8 @@ class ProgressCallback(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
-        self._write_row()
+        if self.num_timesteps != self._last_row:  # the last interval may have written it
+            self._write_row()
 
     def summary(self) -> dict[str, float]:
         def mean(values: deque[float]) -> float:
@@ -164,6 +177,33 @@ class ProgressCallback(BaseCallback):
                s["mean_command"], round(time.perf_counter() - self._t0, 3)]
         with self.path.open("a", newline="") as fh:
             csv.writer(fh).writerow(row)
+        self._last_row = self.num_timesteps
+
+
+class TrialsProgressBar(BaseCallback):
+    """A tqdm bar over the RL trials: the one progress-bar library of every phase (SB3's own
+    ``progress_bar=True`` draws with rich, a second style)."""
+
+    def __init__(self, total: int, desc: str = "SB3 RL trials") -> None:
+        super().__init__()
+        self.total, self.desc = total, desc
+        self._bar = None
+        self._start = 0
+
+    def _on_training_start(self) -> None:
+        from tqdm.auto import tqdm
+
+        self._start = self.num_timesteps
+        self._bar = tqdm(total=self.total, desc=self.desc, unit="trial")
+
+    def _on_step(self) -> bool:
+        assert self._bar is not None
+        self._bar.update(self.num_timesteps - self._start - self._bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
 
 
 # -- the env kwargs saved with a model ---------------------------------------------------

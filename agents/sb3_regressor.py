@@ -28,7 +28,6 @@ Use (train.py)::
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import json
 import logging
@@ -37,7 +36,6 @@ import pickle
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -53,24 +51,23 @@ from agents.sb3_envs import (
     PROGRESS_COLUMNS,
     PROGRESS_FILE,
     ProgressCallback,
+    TrialsProgressBar,
     env_kwargs_from_json,
     env_kwargs_to_json,
     log_features,
     make_vec_env,
 )
+from agents.sb3_settings import ALGORITHMS, PREFILL_MODES, SB3Settings
 from agents.sb3_warm_start import build_model, warm_start
 from envs.files import atomic_write_bytes, atomic_write_json
 from envs.oracle_labels import OracleLabel
 from envs.squeeze_lift import SqueezeLiftEnv, action_to_command
-from envs.validation import Bounds, check_bool, check_choice, check_range, validate_fields
 
 __all__ = ["ALGORITHMS", "META_FILE", "MODEL_FILE", "PREFILL_MODES", "PROGRESS_COLUMNS",
            "PROGRESS_FILE", "REPLAY_FILE", "VECNORMALIZE_FILE", "SB3Regressor", "SB3Settings"]
 
 logger = logging.getLogger(__name__)
 
-ALGORITHMS = ("td3", "sac", "ppo")
-PREFILL_MODES = ("trials", "labels", "none")
 _ALGORITHM_CLASSES: dict[str, type[BaseAlgorithm]] = {"td3": TD3, "sac": SAC, "ppo": PPO}
 
 MODEL_FILE = "sb3_model.zip"
@@ -78,23 +75,6 @@ VECNORMALIZE_FILE = "vecnormalize.pkl"
 REPLAY_FILE = "sb3_replay.pkl"
 META_FILE = "sb3_meta.json"
 META_VERSION = 1
-
-_COUNT = Bounds(0, 1e9, integer=True)
-_SETTINGS_BOUNDS = {
-    "total_timesteps": _COUNT,
-    "pretrain_epochs": Bounds(0, 1e6, integer=True),
-    "action_noise_std": Bounds(0.0, 1.0),
-    "learning_rate": Bounds(1e-8, 1.0),
-    "batch_size": Bounds(1, 1e6, integer=True),
-    "force_margin": Bounds(0.0, 1.0),
-    "n_envs": Bounds(1, 256, integer=True),
-    "seed": Bounds(0, 2**32 - 1, integer=True),
-    "critic_pretrain_steps": Bounds(0, 1e7, integer=True),
-    "progress_interval": Bounds(1, 1e9, integer=True),
-}
-_LAYER_WIDTH = Bounds(1, 1e5, integer=True)
-_FORCE_FACTOR = Bounds(1e-3, 1e3)
-
 
 @contextmanager
 def _one_torch_thread() -> Iterator[None]:
@@ -110,79 +90,6 @@ def _one_torch_thread() -> Iterator[None]:
         yield
     finally:
         th.set_num_threads(previous)
-
-
-@dataclass(frozen=True)
-class SB3Settings:
-    """How the SB3 grasp-force agent is built, warm-started and trained."""
-
-    algorithm: str = "td3"
-    """SB3 algorithm: "td3" (default: best measured), "sac" or "ppo"."""
-    total_timesteps: int = 2000
-    """Env trials (one grasp each) of RL after the warm start."""
-    warm_start: bool = True
-    """Pre-train the actor (and pre-fill/pre-train the critic) from the oracle labels."""
-    pretrain_epochs: int = 300
-    """Epochs of supervised actor regression over the labels."""
-    action_noise_std: float = 0.05
-    """Exploration std in action units ([-1, 1]): TD3's Gaussian action and target noise,
-    PPO's initial policy std, SAC's warm-start std (SAC then tunes its entropy itself)."""
-    learning_rate: float = 1e-3
-    """Adam step size of the RL updates and of the pre-training."""
-    batch_size: int = 128
-    """Minibatch size of the RL updates and of the pre-training."""
-    net_arch: tuple[int, ...] = (64, 64)
-    """Hidden layer widths of the actor and the critic."""
-    force_margin: float = 0.05
-    """Pre-training target is F*(1 + force_margin): a little above the minimum, for safety."""
-    n_envs: int = 2
-    """Parallel training envs: SubprocVecEnv workers (1 runs a DummyVecEnv in-process)."""
-    seed: int = 0
-    """Seeds torch, numpy, the envs and the pre-training shuffles."""
-    prefill: str = "trials"
-    """Replay pre-fill (TD3/SAC): "trials" (real grasp trials), "labels" (outcome read off
-    F*, blind to crushing) or "none"."""
-    prefill_force_factors: tuple[float, ...] = (0.7, 0.85, 0.95, 1.0, 1.05, 1.15, 1.3, 1.6)
-    """Multiples of F* tried per label for the pre-fill."""
-    critic_pretrain_steps: int = 2000
-    """Gradient steps of critic regression on the pre-filled buffer."""
-    log_features: bool = True
-    """Feed log(observation + 1e-6) to the networks (weight and D span decades)."""
-    progress_interval: int = 100
-    """Timesteps between rows of sb3_progress.csv."""
-
-    def __post_init__(self) -> None:
-        check_choice("SB3Settings.algorithm", self.algorithm, ALGORITHMS)
-        check_choice("SB3Settings.prefill", self.prefill, PREFILL_MODES)
-        for name in ("warm_start", "log_features"):
-            check_bool(f"SB3Settings.{name}", getattr(self, name))
-        validate_fields(self, _SETTINGS_BOUNDS)
-        arch = self.net_arch
-        if not isinstance(arch, (tuple, list)) or not arch:
-            raise ValueError(f"SB3Settings.net_arch={arch!r} must be a non-empty tuple of layer"
-                             " widths")
-        for width in arch:
-            check_range("SB3Settings.net_arch", width, _LAYER_WIDTH)
-        object.__setattr__(self, "net_arch", tuple(int(w) for w in arch))
-        factors = self.prefill_force_factors
-        if not isinstance(factors, (tuple, list)) or not factors:
-            raise ValueError(f"SB3Settings.prefill_force_factors={factors!r} must be a"
-                             " non-empty tuple of multiples of F*")
-        for f in factors:
-            check_range("SB3Settings.prefill_force_factors", f, _FORCE_FACTOR)
-        object.__setattr__(self, "prefill_force_factors", tuple(float(f) for f in factors))
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SB3Settings:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(f"unknown SB3Settings field(s) {unknown}; allowed: {sorted(names)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 def _to_bytes(write: Callable[[io.BytesIO], None]) -> bytes:
@@ -217,6 +124,8 @@ class SB3Regressor:
         self._model: BaseAlgorithm | None = None
         self._vecnorm: VecNormalize | None = None
         self._venv: VecEnv | None = None
+        self.warm_start_summary: dict[str, Any] = {}
+        """What the warm start did (saved with the model, so a resumed run still tells it)."""
 
     # -- public API -------------------------------------------------------------------------
     @property
@@ -283,10 +192,11 @@ class SB3Regressor:
                     do_warm and s.prefill != "none") else 0
                 self._model = build_model(s, vecnorm, warm=do_warm, n_prefill=prefilled)
                 if do_warm:
-                    summary.update(warm_start(
+                    self.warm_start_summary = warm_start(
                         self._model, vecnorm, usable, s, control_mode=self.control_mode,
                         command_max=self.command_max, rig=self._rig_setup,
-                        weights=self._reward_weights))
+                        weights=self._reward_weights, progress=progress)
+            summary.update(self.warm_start_summary)
             remaining = s.total_timesteps - (self._model.num_timesteps if resume else 0)
             tracker = ProgressCallback(None if log_path is None else log_path / PROGRESS_FILE,
                                         s.progress_interval)
@@ -299,12 +209,14 @@ class SB3Regressor:
                     logger.info("tensorboard is not installed: SB3 logs to CSV only")
                 self._model.set_logger(configure(str(log_path), formats))
             callbacks: list[BaseCallback] = [tracker]
+            if progress and remaining > 0:
+                callbacks.append(TrialsProgressBar(remaining))
             if callback is not None:
                 callbacks += callback if isinstance(callback, list) else [callback]
             t_rl = time.perf_counter()
             if remaining > 0:
                 self._model.learn(remaining, callback=CallbackList(callbacks),
-                                  reset_num_timesteps=not resume, progress_bar=progress)
+                                  reset_num_timesteps=not resume)
             summary.update(tracker.summary())
             summary["rl_wall_s"] = time.perf_counter() - t_rl
         finally:
@@ -355,7 +267,8 @@ class SB3Regressor:
                 "backend": self.backend, "control_mode": self.control_mode,
                 "command_max": self.command_max,
                 "observation_names": list(self.observation_names),
-                "num_timesteps": self.num_timesteps}
+                "num_timesteps": self.num_timesteps,
+                "warm_start_summary": self.warm_start_summary}
         atomic_write_json(out / META_FILE, meta)
 
     @classmethod
@@ -384,6 +297,7 @@ class SB3Regressor:
         with (path / VECNORMALIZE_FILE).open("rb") as fh:
             agent._vecnorm = pickle.load(fh)  # noqa: S301 - our own file, as SB3's load does
         agent._vecnorm.training = False
+        agent.warm_start_summary = dict(meta.get("warm_start_summary") or {})
         return agent
 
     # -- helpers ----------------------------------------------------------------------------

@@ -20,7 +20,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from typing import TYPE_CHECKING, Any
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 import torch as th
@@ -31,14 +32,15 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.sb3_envs import log_features
 from envs.oracle_labels import OracleLabel
-from envs.rig import RigSetup, SimulationDiverged
+from envs.rig import RigSetup
 from envs.squeeze_lift import RewardWeights, action_to_command, command_to_action, grasp_reward
 from envs.trial import grasp_trial
 
 if TYPE_CHECKING:
-    from agents.sb3_regressor import SB3Settings
+    from agents.sb3_settings import SB3Settings
 
 logger = logging.getLogger(__name__)
+T = TypeVar("T")
 
 LOG_STD_MIN = 1e-4
 """Floor of a log-std target when ``action_noise_std`` is 0."""
@@ -89,7 +91,8 @@ def build_model(settings: SB3Settings, env: VecNormalize, warm: bool,
 # -- the warm start -----------------------------------------------------------------------
 def warm_start(model: BaseAlgorithm, vecnorm: VecNormalize, labels: list[OracleLabel],
                settings: SB3Settings, *, control_mode: str, command_max: float,
-               rig: RigSetup, weights: RewardWeights) -> dict[str, Any]:
+               rig: RigSetup, weights: RewardWeights, progress: bool = False
+               ) -> dict[str, Any]:
     """Seed the obs statistics, pre-train the actor, pre-fill and pre-train the critic.
 
     ``control_mode``, ``command_max``, ``rig`` and ``weights`` are the training env's.
@@ -109,16 +112,17 @@ def warm_start(model: BaseAlgorithm, vecnorm: VecNormalize, labels: list[OracleL
     rms.count = float(len(feats))
     target_n = np.array([lab.force_n for lab in labels]) * (1.0 + s.force_margin)
     loss, rel = pretrain_actor(model, vecnorm.normalize_obs(feats), target_n, rng, s,
-                               command_max)
+                               command_max, progress)
     out: dict[str, Any] = {"warm_start": True, "pretrain_loss": loss,
                            "pretrain_median_rel_error": rel, "pretrain_labels": len(labels)}
     buffer = getattr(model, "replay_buffer", None)
     if buffer is not None and s.prefill != "none":
-        obs, actions, rewards = prefill_transitions(labels, feats, s, rig, weights, command_max)
+        obs, actions, rewards = prefill_transitions(labels, feats, s, rig, weights, command_max,
+                                                    progress)
         add_to_buffer(model, obs, actions, rewards)
         out["prefill_transitions"] = len(rewards)
         out["prefill_success_rate"] = float(np.mean(rewards > 0))
-        out["critic_pretrain_loss"] = pretrain_critic(model, vecnorm, s)
+        out["critic_pretrain_loss"] = pretrain_critic(model, vecnorm, s, progress)
     out["warm_start_wall_s"] = time.perf_counter() - t0
     return out
 
@@ -151,7 +155,7 @@ def relative_loss(action: th.Tensor, target_n: th.Tensor, command_max: float) ->
 
 def pretrain_actor(model: BaseAlgorithm, obs_norm: np.ndarray, target_n: np.ndarray,
                    rng: np.random.Generator, settings: SB3Settings,
-                   command_max: float) -> tuple[float, float]:
+                   command_max: float, progress: bool = False) -> tuple[float, float]:
     """Regress the deterministic command on the target with a relative squared error;
     returns the final loss and the median relative error of the command."""
     s = settings
@@ -162,7 +166,7 @@ def pretrain_actor(model: BaseAlgorithm, obs_norm: np.ndarray, target_n: np.ndar
     optimizer = th.optim.Adam(params, lr=s.learning_rate)
     n = len(obs_norm)
     model.policy.set_training_mode(True)
-    for _ in range(s.pretrain_epochs):
+    for _ in _bar(range(s.pretrain_epochs), "SB3 warm start: actor", "epoch", progress):
         order = rng.permutation(n)
         for start in range(0, n, s.batch_size):
             idx = th.as_tensor(order[start:start + s.batch_size])
@@ -189,8 +193,8 @@ def pretrain_actor(model: BaseAlgorithm, obs_norm: np.ndarray, target_n: np.ndar
 
 # -- replay pre-fill and critic ------------------------------------------------------------
 def prefill_transitions(labels: list[OracleLabel], feats: np.ndarray, settings: SB3Settings,
-                        rig: RigSetup, weights: RewardWeights, command_max: float
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                        rig: RigSetup, weights: RewardWeights, command_max: float,
+                        progress: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(obs features, actions, rewards) for each label at each F* multiple.
 
     With ``prefill="trials"`` one backend of ``len(prefill_force_factors)`` copies (where
@@ -200,7 +204,9 @@ def prefill_transitions(labels: list[OracleLabel], feats: np.ndarray, settings: 
     obs_rows, actions, rewards = [], [], []
     backend = rig.make_backend(batch_size=len(factors)) if settings.prefill == "trials" else None
     try:
-        for lab, feat in zip(labels, feats, strict=True):
+        pairs = zip(labels, feats, strict=True)
+        for lab, feat in _bar(pairs, "SB3 warm start: replay pre-fill", "label",
+                              progress and backend is not None, total=len(labels)):
             forces = np.clip(lab.force_n * factors, 0.0, command_max)
             if backend is None:
                 # Read off the label: below F* the object slips (crushing is not known).
@@ -208,12 +214,13 @@ def prefill_transitions(labels: list[OracleLabel], feats: np.ndarray, settings: 
                 steady = list(forces)
             else:
                 results = []
-                try:
-                    for start in range(0, len(forces), backend.batch_size):
-                        chunk = forces[start:start + backend.batch_size]
-                        results += grasp_trial(backend, lab.spec, chunk, "force", rig.trial)
-                except SimulationDiverged as exc:
-                    logger.warning("pre-fill skips a label whose trials diverged: %s", exc)
+                for start in range(0, len(forces), backend.batch_size):
+                    chunk = forces[start:start + backend.batch_size]
+                    results += grasp_trial(backend, lab.spec, chunk, "force", rig.trial)
+                if any(r.diverged for r in results):
+                    # A simulator failure says nothing about the force: not a transition.
+                    logger.warning("pre-fill skips a label whose trials diverged: %s",
+                                   next(r.error for r in results if r.diverged))
                     continue
                 outcomes = [r.outcome for r in results]
                 steady = [r.steady_force_n for r in results]
@@ -241,13 +248,14 @@ def add_to_buffer(model: BaseAlgorithm, obs: np.ndarray, actions: np.ndarray,
                    np.ones(k, dtype=np.float32), [{} for _ in range(k)])
 
 
-def pretrain_critic(model: BaseAlgorithm, vecnorm: VecNormalize, settings: SB3Settings) -> float:
+def pretrain_critic(model: BaseAlgorithm, vecnorm: VecNormalize, settings: SB3Settings,
+                    progress: bool = False) -> float:
     """Fit Q(s, a) to r on the buffer (every pre-filled transition is terminal)."""
     s = settings
     critic = model.critic  # type: ignore[attr-defined]
     loss_value = math.nan
     critic.set_training_mode(True)
-    for _ in range(s.critic_pretrain_steps):
+    for _ in _bar(range(s.critic_pretrain_steps), "SB3 warm start: critic", "step", progress):
         batch = model.replay_buffer.sample(s.batch_size, env=vecnorm)  # type: ignore[attr-defined]
         q_values = critic(batch.observations, batch.actions)
         loss = sum(th.nn.functional.mse_loss(q, batch.rewards) for q in q_values)
@@ -260,3 +268,13 @@ def pretrain_critic(model: BaseAlgorithm, vecnorm: VecNormalize, settings: SB3Se
     logger.info("critic pre-training: %d steps, final MSE %.4g", s.critic_pretrain_steps,
                 loss_value)
     return loss_value
+
+
+def _bar(items: Iterable[T], desc: str, unit: str, enabled: bool,
+         total: int | None = None) -> Iterable[T]:
+    """``items`` with a tqdm bar when ``enabled`` (the project's one bar library)."""
+    if not enabled:
+        return items
+    from tqdm.auto import tqdm
+
+    return tqdm(items, desc=desc, unit=unit, total=total)

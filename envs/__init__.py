@@ -1,10 +1,15 @@
-"""softgrasp environments: ``import envs`` registers ``SoftGrasp/SqueezeLift-v0``."""
+"""softgrasp environments: ``import envs`` registers ``SoftGrasp/SqueezeLift-v0``.
+
+``gymnasium.make_vec(ENV_ID, num_envs=N)`` gives a vector env with SAME_STEP autoreset
+(``envs/vector.py``): every step of a one-step episode is a grasp.
+"""
 
 from gymnasium.envs.registration import register, registry
 
 ENV_ID = "SoftGrasp/SqueezeLift-v0"
 
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="envs.squeeze_lift:SqueezeLiftEnv", max_episode_steps=1)
+    register(id=ENV_ID, entry_point="envs.squeeze_lift:SqueezeLiftEnv", max_episode_steps=1,
+             vector_entry_point="envs.vector:make_vector_env")
 
 __all__ = ["ENV_ID"]

@@ -15,14 +15,23 @@ from typing import Any
 import numpy as np
 
 
+def _file_mode() -> int:
+    """The mode ``open()`` would give a new file (0o666 less the umask), e.g. 0o644."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; create the parent folder if needed."""
+    """Write ``data`` to ``path`` atomically; create the parent folder if needed. The file
+    gets the usual permissions (mkstemp's temporary files are private, 0o600)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, _file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

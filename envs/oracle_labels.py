@@ -113,19 +113,27 @@ def _cache_path(job: LabelJob, rig: RigSetup) -> Path | None:
 
 
 def label_one(job: LabelJob) -> OracleLabel:
-    """Probe the object in the env, then run the oracle on a (batched) backend."""
+    """Probe the object in the env, then run the oracle on a (batched) backend.
+
+    Never raises for one object's sake: a probe that diverges, or any error in this object's
+    physics (a lattice, a solve), becomes a label with no probe and the reason, so that a
+    run over many objects goes on and counts it.
+    """
     env = SqueezeLiftEnv(**job.env_kwargs)
     try:
         cache = _cache_path(job, env.rig_setup)
         if cache is not None and cache.is_file():
             return OracleLabel.from_dict(json.loads(cache.read_text()))
+        stage = "the probe"
         try:
             obs, info = env.reset(seed=0, options={"object": job.spec})
-        except RuntimeError as exc:  # the probe diverged: no label, but say why
+            stage = "the oracle"
+            res = env.rig_setup.min_grasp_force(job.spec, job.oracle, job.oracle_batch_size)
+        except Exception as exc:  # noqa: BLE001 - one object's failure, reported with it
+            why = f"{stage} failed: {type(exc).__name__}: {exc}"
             return OracleLabel(job.spec, np.zeros(env.observation_space.shape, np.float32),
-                               math.inf, 0.0, False, True, 0, {"error": str(exc)},
-                               infeasible_reason=f"the probe failed: {exc}")
-        res = env.rig_setup.min_grasp_force(job.spec, job.oracle, job.oracle_batch_size)
+                               math.inf, 0.0, False, True, 0, {"error": why},
+                               infeasible_reason=why)
     finally:
         env.close()
     label = OracleLabel(job.spec, obs, res.force_n, res.palm_travel_m if res.feasible else 0.0,

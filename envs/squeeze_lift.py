@@ -17,6 +17,7 @@ from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
 from envs.probes import ProbeSettings, measure_deformability, measure_friction
 from envs.rig import DEFAULT_BACKEND, RigSetup
 from envs.trial import CONTROL_MODES, TrialSettings, grasp_trial
+from envs.validation import Bounds, check_range
 
 # Finite observation bounds: far beyond any object the shipped families draw.
 _WEIGHT_MAX_N = 100.0
@@ -54,6 +55,20 @@ class RewardWeights:
     failure_penalty: float = -1.0
     max_force_n: float = 10.0
     """The force cost is the steady force as a fraction of this."""
+
+    def __post_init__(self) -> None:
+        for name, bounds in REWARD_WEIGHT_RANGES.items():
+            check_range(name, getattr(self, name), bounds)
+
+
+REWARD_WEIGHT_RANGES = {
+    "success_reward": Bounds(0.0, 1e3),
+    "force_cost": Bounds(0.0, 1e3),
+    "failure_penalty": Bounds(-1e3, 0.0),
+    "max_force_n": Bounds(0.0, 1e4, low_inclusive=False),
+}
+"""A success pays, a force costs and a failure penalizes: signs the reward relies on."""
+RESET_OPTIONS = ("object",)
 
 
 def grasp_reward(outcome: str, steady_force_n: float,
@@ -155,9 +170,9 @@ class SqueezeLiftEnv(gym.Env):
     | ``object_family`` | str, path, ObjectFamily or list of ObjectSpec | "train" | a YAML name in ``configs/objects/``, a path, a family or specs to draw from |
     | ``max_force_n`` | float | 10.0 | force at action +1, N |
     | ``max_travel_m`` | float | 0.006 | palm travel at action +1 (displacement mode), m |
-    | ``success_reward`` | float | 1.0 | paid when the lift holds |
-    | ``force_cost`` | float | 0.5 | weight of the force term |
-    | ``failure_penalty`` | float | -1.0 | paid on slip, drop or crush |
+    | ``success_reward`` | float | 1.0 | paid when the lift holds, in [0, 1000] |
+    | ``force_cost`` | float | 0.5 | weight of the force term, in [0, 1000] |
+    | ``failure_penalty`` | float | -1.0 | paid on slip, drop, crush or divergence, in [-1000, 0] |
     | ``probe_forces_n`` | tuple of float | (0.5, 1.0, 1.5, 2.0) | known forces of the deformability probe, N |
     | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
@@ -255,6 +270,9 @@ class SqueezeLiftEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = options or {}
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"reset options {unknown} are unknown; allowed: {RESET_OPTIONS}")
         spec = options.get("object")
         if spec is None:
             spec = self._sampler(self.np_random)
@@ -307,7 +325,11 @@ class SqueezeLiftEnv(gym.Env):
         if not self._ready:
             raise RuntimeError("step() was called before reset() (or after the episode ended):"
                                " call env.reset() first")
-        a = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "fiu":
+            raise ValueError(f"action={action!r} must be a numeric array of shape (1,) in"
+                             f" [-1, 1], not {raw.dtype.kind!r}-typed {type(action).__name__}")
+        a = raw.astype(np.float64)
         if a.shape != (1,):
             a = a.reshape(-1) if a.size == 1 else a
             if a.shape != (1,):

@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from agents.learning_table import TableSettings
+from agents.sb3_settings import SB3Settings
 from envs.oracle import OracleSettings
 from envs.trial import TrialSettings
 from envs.validation import Bounds, check_range
@@ -97,6 +98,12 @@ class TrainConfig:
         check_range("evaluate.n_objects", self.evaluate.n_objects, Bounds(1, 10**6, integer=True))
         check_range("evaluate.refine_rounds", self.evaluate.refine_rounds,
                     Bounds(0, 1000, integer=True))
+        self.sb3_settings()  # the sb3 section fails here, at load, not after the labels
+
+    def sb3_settings(self) -> SB3Settings:
+        """The SB3 agent's settings: the ``sb3`` section, seeded by ``seed`` unless it sets
+        its own."""
+        return from_dict(SB3Settings, {"seed": self.seed, **self.sb3}, "sb3")
 
     def env_kwargs(self) -> dict[str, Any]:
         """SqueezeLiftEnv constructor arguments."""
@@ -181,11 +188,14 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[str,
 def load_config(path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = yaml.safe_load(path.read_text())
     except OSError as exc:
         raise ValueError(f"config {path} cannot be read: {exc}") from exc
     except yaml.YAMLError as exc:
         raise ValueError(f"config {path} does not parse as YAML: {exc}") from exc
+    if data is None:
+        raise ValueError(f"config {path} is empty: it must set at least one setting (see"
+                         " configs/quick.yaml)")
     if not isinstance(data, dict):
         raise ValueError(f"config {path} must hold a mapping, got {data!r}")
     data = apply_overrides(data, overrides)

@@ -41,7 +41,8 @@ RESULTS_SCHEMA: dict[str, str] = {
     "methods": "{NAME: {" + ", ".join(METHOD_FIELDS) + "}}",
     "methods_skipped": "{NAME: reason}",
     "probe": "{n, median_abs_d_error, p90_abs_d_error, max_abs_d_error,"
-             " share_abs_d_error_above_10pct, share_abs_d_error_above_50pct}",
+             " share_abs_d_error_above_10pct, share_abs_d_error_above_50pct,"
+             " no_truth: [{object, shape, reason}]}",
     "table_recursive_scoring": "str: how table_recursive was scored",
     "refinement_curve": "[{round, ...the method fields...}]",
     "baselines": "{nominal_friction, weight_ratio_f_over_w}",

@@ -96,6 +96,51 @@ def test_evaluate_on_a_mesh_never_seen_in_training(tiny_run, tmp_path):
     assert "mesh" in (out / "per_object.csv").read_text()
 
 
+@pytest.mark.slow
+def test_an_objects_file_of_cones_evaluates_to_the_end(tiny_run, tmp_path):
+    import trimesh
+
+    cone = tmp_path / "cone.obj"
+    trimesh.creation.cone(radius=0.02, height=0.05, sections=24).export(cone)
+    rows = "\n".join(
+        f"  - {{shape: mesh, mesh_path: cone.obj, size_m: [{w}, {w}, {h}], mass_kg: {m},"
+        f" spring_stiffness_n_per_m: {k}, friction: 0.6}}"
+        for w, h, m, k in [(0.04, 0.05, 0.08, 600.0), (0.05, 0.06, 0.12, 900.0),
+                           (0.03, 0.04, 0.05, 400.0)])
+    objects = tmp_path / "cones.yaml"
+    objects.write_text("objects:\n" + rows + "\n")
+    out = tmp_path / "cones"
+    run(str(ROOT / "evaluate.py"), "--run", str(tiny_run), "--objects", str(objects),
+        "--out", str(out), "--workers", "1", "--no-progress")
+    results = json.loads((out / "results.json").read_text())
+    assert results["counts"]["requested"] == 3
+    assert len((out / "per_object.csv").read_text().splitlines()) == 4
+
+
+def test_a_run_without_sb3_says_so(tiny_run, tmp_path):
+    table_only = tmp_path / "runs" / "table"
+    run(str(ROOT / "train.py"), "--config", str(tiny_run / "config.yaml"), "--out",
+        str(table_only), "--agents", "table", "--workers", "1", "--no-progress",
+        "--cache-dir", str(tiny_run.parent / "oracle_cache"))
+    out = tmp_path / "report"
+    proc = run(str(ROOT / "evaluate.py"), "--run", str(table_only), "--out", str(out),
+               "--workers", "1", "--no-progress", "--n-objects", "2",
+               "--cache-dir", str(tiny_run.parent / "oracle_cache"))
+    results = json.loads((out / "results.json").read_text())
+    assert "sb3" not in results["methods"] and "sb3_model.zip" in results["methods_skipped"]["sb3"]
+    assert "sb3 not evaluated" in proc.stderr + proc.stdout
+
+
+def test_files_get_the_usual_permissions(tiny_run):
+    import os
+
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("labels.json", "learning_table.json", "config.yaml", "sb3_model.zip"):
+        assert (tiny_run / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
+    assert not (tiny_run / "sb3_checkpoint").exists()
+
+
 def test_bad_config_value_fails_naming_it(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(TINY.replace("n_train_objects: 6", "n_train_objects: -2"))

@@ -141,6 +141,12 @@ def test_misuse_gets_a_sentence():
         env.step(np.array([0.0], dtype=np.float32))
     with pytest.raises(ValueError, match="ObjectSpec"):
         env.reset(options={"object": "box"})
+    with pytest.raises(ValueError, match=r"reset options \['objct'\] are unknown; allowed"):
+        env.reset(options={"objct": OBJECTS[0]})
+    env.reset(seed=0)
+    for bad in ("0.5", np.array(["0.5"]), True, None):
+        with pytest.raises(ValueError, match="must be a numeric array"):
+            env.step(bad)
     env.close()
 
 
@@ -154,6 +160,9 @@ def test_misuse_gets_a_sentence():
         ({"max_force_n": -1.0}, "max_force_n"),
         ({"render_mode": "ascii"}, "render_mode"),
         ({"sensor_noise": 2.0}, "sensor_noise"),
+        ({"force_cost": -5.0}, r"force_cost=-5.0 is outside the allowed range \[0, 1000\]"),
+        ({"failure_penalty": 1.0}, r"failure_penalty=1.0 is outside the allowed range"),
+        ({"success_reward": -1.0}, "success_reward"),
     ],
 )
 def test_bad_arguments_are_refused(kwargs, match):
@@ -216,6 +225,18 @@ def test_async_vector_env_runs_20_episodes():
     vec.close()
     assert episodes == 20
     assert len(outcomes) == 20 and set(outcomes) <= set(OUTCOMES)
+
+
+def test_make_vec_defaults_to_same_step_autoreset_and_grasps_every_step():
+    vec = gym.make_vec(envs.ENV_ID, num_envs=2, backend="particles", object_family=OBJECTS,
+                       trial_settings=QUICK_TRIAL)
+    assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    vec.reset(seed=0)
+    for _ in range(5):
+        _, reward, term, _, info = vec.step(np.full((2, 1), 0.2, dtype=np.float32))
+        assert term.all() and np.all(reward != 0.0)
+        assert set(info["final_info"]["outcome"]) <= set(OUTCOMES)
+    vec.close()
 
 
 def test_sb3_subproc_vec_env_runs_20_episodes():

@@ -195,8 +195,9 @@ def test_trial_prefill_rewards_are_the_envs_reward(monkeypatch):
 
     def fake_trial(backend, spec, commands, control_mode, trial):
         calls.append((spec, np.array(commands), control_mode, trial))
-        if spec is SPECS[1]:
-            raise SimulationDiverged(0.01, "blew up")
+        if spec is SPECS[1]:  # grasp_trial reports a divergence as an outcome
+            return [GraspOutcome("diverged", float(c), control_mode, math.nan, math.nan, 0.0,
+                                 math.nan, 0.0, 0.01, error="blew up") for c in commands]
         return [GraspOutcome(cycle[(len(calls) + i) % 4], float(c), control_mode, 0.9 * c,
                              0.001, 0.05, 0.1, 0.0, 1.0) for i, c in enumerate(commands)]
 
@@ -208,7 +209,7 @@ def test_trial_prefill_rewards_are_the_envs_reward(monkeypatch):
     _, actions, rewards = prefill_transitions(labels, feats, settings, rig, weights, 10.0)
     n = len(settings.prefill_force_factors)
     assert rig.asked == [n] and rig.backend.closed
-    assert [c[0] for c in calls] == [SPECS[0]] * 3 + [SPECS[1]] + [SPECS[2]] * 3
+    assert [c[0] for c in calls] == [SPECS[0]] * 3 + [SPECS[1]] * 3 + [SPECS[2]] * 3
     assert all(c[2] == "force" and c[3] is rig.trial for c in calls)
     assert len(rewards) == 2 * n  # the diverged label is skipped
     want = []
@@ -298,16 +299,25 @@ class _InterruptAt(BaseCallback):
 
 
 def test_interrupt_save_and_resume(labels, tmp_path):
-    agent = SB3Regressor(SB3Settings(**TINY), ENV_KWARGS)
+    settings = SB3Settings(**{**TINY, "progress_interval": 2})
+    agent = SB3Regressor(settings, ENV_KWARGS)
+    logs = tmp_path / "logs"
     with pytest.raises(KeyboardInterrupt):
-        agent.fit(labels, progress=False, callback=_InterruptAt(5))
+        agent.fit(labels, log_dir=logs, progress=False, callback=_InterruptAt(5))
     assert 5 <= agent.num_timesteps < TINY["total_timesteps"]
     agent.save(tmp_path / "ckpt")
     resumed = SB3Regressor.load(tmp_path / "ckpt")
     assert resumed.num_timesteps == agent.num_timesteps
-    summary = resumed.fit([], progress=False, reset_num_timesteps=False)
+    summary = resumed.fit([], log_dir=logs, progress=False, reset_num_timesteps=False)
     assert summary["timesteps"] == TINY["total_timesteps"]
-    assert not summary["warm_start"]
+    # The records tell the whole run: the warm start happened before the interruption.
+    assert summary["warm_start"] and summary["pretrain_labels"] == len(labels)
+    with (logs / PROGRESS_FILE).open() as fh:
+        rows = list(csv.DictReader(fh))
+    steps = [int(r["timesteps"]) for r in rows]
+    episodes = [int(r["episodes"]) for r in rows]
+    assert steps == sorted(set(steps)), steps  # no row repeated, none out of order
+    assert episodes == sorted(episodes) and episodes[-1] >= TINY["total_timesteps"] - 1
     # The interrupted agent itself can also go on in memory.
     assert agent.fit([], progress=False, reset_num_timesteps=False)["timesteps"] == (
         TINY["total_timesteps"])

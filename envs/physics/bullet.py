@@ -30,8 +30,6 @@ from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
 from envs.lattice import Lattice, discretize
 from envs.objects import ObjectSpec
@@ -60,6 +58,8 @@ from envs.physics.bullet_world import (
     check_divergence,
     silence_stdout,
 )
+from envs.physics.quiet import BulletClient
+from envs.physics.quiet import pybullet as p
 from envs.validation import NON_NEGATIVE, POSITIVE, Bounds, check_range
 
 __all__ = [
@@ -124,7 +124,7 @@ class BulletBackend:
         self._unchecked_dt_s: float | None = None
         self._gui = bool(gui)
         self.record = bool(record)
-        with silence_stdout():
+        with silence_stdout(stderr_too=True):  # connecting prints banners on both
             self._client: BulletClient | None = BulletClient(
                 connection_mode=p.GUI if self._gui else p.DIRECT
             )

@@ -6,12 +6,11 @@ function of simulated time; :class:`RigMotors` sends it to the joint motors ever
 
 from __future__ import annotations
 
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
-
 from envs.physics.base import lift_profile, lift_velocity_at_phase
 from envs.physics.bullet_settings import BulletSettings
 from envs.physics.bullet_world import JOINTS, LIFT, PALMS
+from envs.physics.quiet import BulletClient
+from envs.physics.quiet import pybullet as p
 
 
 class Setpoints:

@@ -20,22 +20,17 @@ Parameter mapping (ObjectSpec -> Bullet, :func:`build_soft`):
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import math
-import os
-import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
 from envs.lattice import Lattice
 from envs.physics.base import GRAVITY_M_S2, DivergenceLimits, SimulationDiverged
 from envs.physics.bullet_settings import BulletSettings
+from envs.physics.quiet import BulletClient, silence_stdout
+from envs.physics.quiet import pybullet as p
 
 # Joint indices of the rig URDF below (lift first, then the -x palm, then the +x palm).
 LIFT, PALM0, PALM1 = 0, 1, 2
@@ -88,24 +83,6 @@ _CAMERA_FAR_SIZES = 40.0
 _CAMERA_YAW_DEG = 0.0  # looking along +y, between the palms (they face along x)
 _CAMERA_PITCH_DEG = -25.0
 _CAMERA_FOV_DEG = 60.0
-
-
-@contextlib.contextmanager
-def silence_stdout() -> Iterator[None]:
-    """Point file descriptor 1 at /dev/null: Bullet's C code prints ``Nodes: … Links: …``
-    on every loadSoftBody, which Python's sys.stdout cannot catch."""
-    sys.stdout.flush()
-    libc = ctypes.CDLL(None)
-    saved = os.dup(1)
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        yield
-    finally:
-        libc.fflush(None)  # the C library buffers printf output when stdout is a pipe
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
 
 
 def _box_inertia(mass: float, a: float, b: float, c: float) -> tuple[float, float, float]:

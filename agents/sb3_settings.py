@@ -1,0 +1,106 @@
+"""The SB3 agent's settings: a typed dataclass, validated at construction.
+
+Kept apart from the agent (no torch import), so a config's ``sb3:`` section is checked
+when the config is loaded, before any work starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from envs.validation import Bounds, check_bool, check_choice, check_range, validate_fields
+
+ALGORITHMS = ("td3", "sac", "ppo")
+PREFILL_MODES = ("trials", "labels", "none")
+
+_COUNT = Bounds(0, 1e9, integer=True)
+_SETTINGS_BOUNDS = {
+    "total_timesteps": _COUNT,
+    "pretrain_epochs": Bounds(0, 1e6, integer=True),
+    "action_noise_std": Bounds(0.0, 1.0),
+    "learning_rate": Bounds(1e-8, 1.0),
+    "batch_size": Bounds(1, 1e6, integer=True),
+    "force_margin": Bounds(0.0, 1.0),
+    "n_envs": Bounds(1, 256, integer=True),
+    "seed": Bounds(0, 2**32 - 1, integer=True),
+    "critic_pretrain_steps": Bounds(0, 1e7, integer=True),
+    "progress_interval": Bounds(1, 1e9, integer=True),
+}
+_LAYER_WIDTH = Bounds(1, 1e5, integer=True)
+_FORCE_FACTOR = Bounds(1e-3, 1e3)
+
+
+
+@dataclass(frozen=True)
+class SB3Settings:
+    """How the SB3 grasp-force agent is built, warm-started and trained."""
+
+    algorithm: str = "td3"
+    """SB3 algorithm: "td3" (default: best measured), "sac" or "ppo"."""
+    total_timesteps: int = 2000
+    """Env trials (one grasp each) of RL after the warm start."""
+    warm_start: bool = True
+    """Pre-train the actor (and pre-fill/pre-train the critic) from the oracle labels."""
+    pretrain_epochs: int = 300
+    """Epochs of supervised actor regression over the labels."""
+    action_noise_std: float = 0.05
+    """Exploration std in action units ([-1, 1]): TD3's Gaussian action and target noise,
+    PPO's initial policy std, SAC's warm-start std (SAC then tunes its entropy itself)."""
+    learning_rate: float = 1e-3
+    """Adam step size of the RL updates and of the pre-training."""
+    batch_size: int = 128
+    """Minibatch size of the RL updates and of the pre-training."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of the actor and the critic."""
+    force_margin: float = 0.05
+    """Pre-training target is F*(1 + force_margin): a little above the minimum, for safety."""
+    n_envs: int = 2
+    """Parallel training envs: SubprocVecEnv workers (1 runs a DummyVecEnv in-process)."""
+    seed: int = 0
+    """Seeds torch, numpy, the envs and the pre-training shuffles."""
+    prefill: str = "trials"
+    """Replay pre-fill (TD3/SAC): "trials" (real grasp trials), "labels" (outcome read off
+    F*, blind to crushing) or "none"."""
+    prefill_force_factors: tuple[float, ...] = (0.7, 0.85, 0.95, 1.0, 1.05, 1.15, 1.3, 1.6)
+    """Multiples of F* tried per label for the pre-fill."""
+    critic_pretrain_steps: int = 2000
+    """Gradient steps of critic regression on the pre-filled buffer."""
+    log_features: bool = True
+    """Feed log(observation + 1e-6) to the networks (weight and D span decades)."""
+    progress_interval: int = 100
+    """Timesteps between rows of sb3_progress.csv."""
+
+    def __post_init__(self) -> None:
+        check_choice("SB3Settings.algorithm", self.algorithm, ALGORITHMS)
+        check_choice("SB3Settings.prefill", self.prefill, PREFILL_MODES)
+        for name in ("warm_start", "log_features"):
+            check_bool(f"SB3Settings.{name}", getattr(self, name))
+        validate_fields(self, _SETTINGS_BOUNDS)
+        arch = self.net_arch
+        if not isinstance(arch, (tuple, list)) or not arch:
+            raise ValueError(f"SB3Settings.net_arch={arch!r} must be a non-empty tuple of layer"
+                             " widths")
+        for width in arch:
+            check_range("SB3Settings.net_arch", width, _LAYER_WIDTH)
+        object.__setattr__(self, "net_arch", tuple(int(w) for w in arch))
+        factors = self.prefill_force_factors
+        if not isinstance(factors, (tuple, list)) or not factors:
+            raise ValueError(f"SB3Settings.prefill_force_factors={factors!r} must be a"
+                             " non-empty tuple of multiples of F*")
+        for f in factors:
+            check_range("SB3Settings.prefill_force_factors", f, _FORCE_FACTOR)
+        object.__setattr__(self, "prefill_force_factors", tuple(float(f) for f in factors))
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SB3Settings:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown SB3Settings field(s) {unknown}; allowed: {sorted(names)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
