@@ -225,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_json(out / "results.json", results)
     write_per_object(out / "per_object.csv", requested, d_true,
                      [m for m in METHODS if m in outcomes], outcomes, outside)
-    d_scored = [truth[lab.spec.content_hash()] for lab in labels]
+    d_scored = [truth.get(lab.spec.content_hash(), math.nan) for lab in labels]
     report = write_report(out, results, labels, d_scored, commands, oracle, outcomes)
     print_summary(results)
     LOG.info("report: %s (results.json, per_object.csv, plots) in %.1f s", report,

@@ -32,14 +32,12 @@ from envs.squeeze_lift import SqueezeLiftEnv
 from evaluation.cli import UsageError, add_debug_flag, checked, positive_int, setup_logging
 from evaluation.config import TrainConfig, load_config, to_dict
 from evaluation.provenance import PROVENANCE_FILE, provenance
-from evaluation.report import save_figure
+from evaluation.train_figures import plot_learning_curves
 
 AGENTS = ("table", "sb3")
 # Share of the labels held out to draw the table's learning curve (never used to build it).
 CURVE_HOLDOUT = 0.25
 CURVE_POINTS = 6
-# Training-progress columns drawn (fractions and rewards share one axis).
-SB3_CURVE_COLUMNS = ("success_rate", "mean_reward")
 LOG = logging.getLogger("softgrasp.train")
 
 
@@ -114,42 +112,6 @@ def table_learning_curve(labels: list[OracleLabel], names: tuple[str, ...],
     return rows
 
 
-def plot_curves(run: Path, table_rows: list[dict], sb3_csv: Path | None) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import matplotlib.ticker
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    if table_rows:
-        n = [r["labels"] for r in table_rows]
-        axes[0].plot(n, [100 * r["median_excess_force"] for r in table_rows], "o-",
-                     label="median excess force (%)")
-        axes[0].plot(n, [100 * r["success_rate"] for r in table_rows], "s--",
-                     label="held-out F >= F* (%)")
-        axes[0].set_xscale("log")
-        axes[0].set_xticks(n)
-        axes[0].xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
-        axes[0].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    axes[0].set(title="learning table", xlabel="oracle labels in the table")
-    if sb3_csv is not None and sb3_csv.is_file():
-        with sb3_csv.open() as fh:
-            rows = list(csv.DictReader(fh))
-        if rows:
-            t = [float(r["timesteps"]) for r in rows]
-            for k in SB3_CURVE_COLUMNS:
-                if k in rows[0]:
-                    axes[1].plot(t, [float(r[k]) for r in rows], "o-", label=k)
-    axes[1].set(title="SB3 agent", xlabel="environment trials")
-    for ax in axes:
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8)
-    out = run / "learning_curve.png"
-    save_figure(fig, out)
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     setup_logging()
@@ -204,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         LOG.warning("interrupted: checkpoint in %s; continue with --resume", run)
         return 130
     atomic_write_json(state_path, state)
-    png = plot_curves(run, table_rows, sb3_csv)
+    png = plot_learning_curves(run, table_rows, sb3_csv)
     LOG.info("done in %.1f s; results in %s (learning curve %s)", time.perf_counter() - t0,
              run, png)
     return 0

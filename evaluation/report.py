@@ -1,30 +1,94 @@
-"""The evaluation report: plots (matplotlib, PNG), report.md and the terminal summary."""
+"""The evaluation report: report.md with its figures (PNG), and the terminal summary.
+
+report.md explains itself: a preamble (what was run, on which objects, which were left out
+and why), a glossary of the methods and metrics, the methods table, and each figure
+(:mod:`evaluation.figures`) with a caption saying what it shows and how to read it. Paths
+are relative: figures by file name, next to report.md; the run as results.json gives it.
+"""
 
 from __future__ import annotations
 
 import io
 import math
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from envs.files import atomic_write_bytes, atomic_write_text
 from envs.oracle_labels import OracleLabel
 from envs.trial import GraspOutcome
+from evaluation import figures
 from evaluation.scoring import METHODS
 
-_FIG5_OBJECTS = 4
 _DPI = 110
 
+METHOD_GLOSSARY: dict[str, str] = {
+    "table_nearest": "the paper's learning table, looked up by nearest neighbour: the F*/W"
+                     " of the training label whose keys (weight, D, x-extent; log scale,"
+                     " standardised) are closest, times the measured weight, times"
+                     " (1 + safety margin).",
+    "table_interpolated": "the same table, inverse-distance interpolated between the k"
+                          " nearest training labels, with the same safety margin.",
+    "table_recursive": "the table refined after every grasp on the test stream (a failure"
+                       " raises the stored force around the query, a success lowers it"
+                       " towards the largest known failure). How it is scored: {scoring}.",
+    "sb3": "a Stable-Baselines3 agent whose deterministic policy maps the probe observation"
+           " to a squeeze force; warm-started by regression on the oracle labels, then"
+           " trained by reinforcement learning in the env.",
+    "coulomb_baseline": "the rigid two-palm Coulomb estimate W (1 + a_max/g) / (2 μ_nominal)"
+                        " from the measured weight W and the family's documented friction"
+                        " μ_nominal{mu}.",
+    "weight_ratio": "one number times the weight: the median training F*/W{ratio} times the"
+                    " measured weight, times (1 + the table's safety margin).",
+    "fos_baseline": "DefGraspSim's factor of safety: total squeeze FOS·W/μ_nominal with"
+                    " FOS = 1 + log10(E)/10, E ≈ D·L/A estimated from the measured D and the"
+                    " extents; half on each palm.",
+    "max_force": "always the largest command the action space allows: never too little,"
+                 " always too much.",
+}
+"""What each method commands (evaluation.baselines and evaluation.scoring say how)."""
 
-def save_figure(fig, path: Path) -> str:
-    """Lay out, render to PNG and write ``fig`` atomically; close it; return the file name."""
+METRIC_GLOSSARY: dict[str, str] = {
+    "F*": "the oracle's minimum lifting force: the smallest squeeze force per palm that"
+          " lifted and held the object, found by iterative lifting (raise the force"
+          " geometrically until a lift holds, then narrow the bracket to the oracle's"
+          " tolerance) on the object itself.",
+    "success": "the grasp trial with the method's command lifted the object by h and held it"
+               " (no slip, drop or crush). The success rate is over the scored objects.",
+    "95% interval": "the Wilson score interval of the success rate (sensible at 0% and 100%,"
+                    " unlike the normal approximation).",
+    "excess": "F/F* − 1, the commanded force F over the oracle's F*, minus one, over the"
+              " successful grasps only (a failure has no excess to report); median, 90th"
+              " percentile and maximum. 0% is the oracle; the tables add their safety"
+              " margin on top of the F* they store.",
+    "D": "deformability, N/m: the probe's least-squares slope of squeeze force over"
+         " compression, f = D·x + f0, from a light touch and a few known forces.",
+    "|D error|": "|D/D_true − 1|, D_true being the object lattice's exact static stiffness"
+                 " (what a perfect probe would measure).",
+    "outside hull": "the share of test queries whose table keys lie outside the convex hull"
+                    " of the table's training keys: there the table extrapolates.",
+    "decision": "the median wall time of one method's decision (observation to command) on"
+                " this machine; the one number a rerun does not repeat.",
+    "slip / drop / crush / diverged": "the failures of a trial: slipped (rose but trails the"
+                                      " palms), dropped (rose less than half of h), crushed"
+                                      " (squeeze strain beyond the object's limit while"
+                                      " held), diverged (the simulation blew up).",
+    "infeasible": "a test object no force up to the oracle's cap lifted, or one crushed at"
+                  " or below its lowest success: it has no F* and is not scored.",
+    "probe failure": "the probe itself failed (the simulation diverged): no observation,"
+                     " not scored.",
+}
+
+
+def save_figure(fig, path: Path, layout: bool = True) -> str:
+    """Lay out (unless ``layout=False``: the figure is laid out already), render to PNG and
+    write ``fig`` atomically; close it; return the file name."""
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.tight_layout()
+    if layout:
+        fig.tight_layout()
     fig.savefig(buf, format="png", dpi=_DPI)
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
@@ -34,105 +98,147 @@ def save_figure(fig, path: Path) -> str:
 def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabel],
                  d_true: Sequence[float], commands: dict[str, list[float]],
                  oracle: Sequence[float], outcomes: dict[str, list[GraspOutcome]]) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    plots = {}
-    # The paper's Fig. 5: force against displacement with the fitted D, soft to stiff.
-    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 3.8))
-    order = np.argsort([lab.observation[1] for lab in labels])
-    picks = order[np.linspace(0, len(order) - 1, min(_FIG5_OBJECTS, len(order))).astype(int)]
-    for i in picks:
-        lab = labels[i]
-        if not lab.probe:
-            continue
-        x = 1e3 * np.asarray(lab.probe["displacements_m"])
-        f = np.asarray(lab.probe["forces_n"])
-        d = float(lab.observation[1])
-        (line,) = ax.plot(x, f, "o", label=f"D = {d:.0f} N/m ({lab.spec.shape})")
-        xs = np.linspace(0, x.max(), 20)
-        ax.plot(xs, f.mean() + d * (xs - x.mean()) / 1e3, "-", color=line.get_color())
-    ax.set(xlabel="displacement x (mm)", ylabel="force f (N)", title="f = D·x (Fig. 5)")
-    ax.legend(fontsize=7)
-    meas = np.array([lab.observation[1] for lab in labels])
-    err = 100 * (meas / np.asarray(d_true) - 1)
-    ax_err.plot(d_true, err, "o", ms=4)
-    ax_err.axhline(0, color="k", lw=0.8)
-    ax_err.set(xscale="log", xlabel="true D (N/m)", ylabel="D error (%)",
-               title="deformability error")
-    plots["deformability"] = save_figure(fig, out / "deformability.png")
-
-    # Command against F* per method.
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    for m in METHODS:
-        if m in commands:
-            ax.plot(oracle, commands[m], "o", ms=3, label=m)
-    lim = [min(oracle) * 0.8, max(max(v) for v in commands.values()) * 1.1]
-    ax.plot(lim, lim, "k-", lw=0.8, label="F = F*")
-    ax.set(xscale="log", yscale="log", xlabel="oracle F* (N)", ylabel="command (N)",
-           title="command against F*")
-    ax.legend(fontsize=7)
-    plots["commands"] = save_figure(fig, out / "commands.png")
-
-    # Success and excess per method.
-    methods = results["methods"]
-    names = [m for m in METHODS if m in methods]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
-    rate = [100 * methods[m]["success_rate"] for m in names]
-    ci = np.array([[100 * (methods[m]["success_rate"] - methods[m]["success_ci95"][0]),
-                    100 * (methods[m]["success_ci95"][1] - methods[m]["success_rate"])]
-                   for m in names]).T
-    a1.bar(names, rate, yerr=ci, capsize=3)
-    a1.set(ylabel="success (%)", ylim=(0, 105), title="success rate, 95% interval")
-    med = [100 * (methods[m]["median_excess_force"] or 0) for m in names]
-    p90 = [100 * (methods[m]["p90_excess_force"] or 0) for m in names]
-    xs = np.arange(len(names))
-    a2.bar(xs - 0.2, med, 0.4, label="median")
-    a2.bar(xs + 0.2, p90, 0.4, label="90th percentile")
-    a2.set_xticks(xs, names)
-    a2.set(ylabel="excess force F/F* - 1 (%)", title="excess force over successes")
-    a2.legend(fontsize=8)
-    for a in (a1, a2):
-        a.tick_params(axis="x", rotation=35, labelsize=7)
-    plots["methods"] = save_figure(fig, out / "methods.png")
-
-    # The recursive refinement curve.
-    curve = results["refinement_curve"]
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    rounds = [c["round"] for c in curve]
-    ax.plot(rounds, [100 * c["success_rate"] for c in curve], "o-", label="success (%)")
-    ax.plot(rounds, [100 * (c["median_excess_force"] or 0) for c in curve], "s--",
-            label="median excess (%)")
-    ax.set(xlabel="refinement round on the test stream", title="recursive refinement")
-    ax.legend(fontsize=8)
-    plots["refinement"] = save_figure(fig, out / "refinement.png")
-
-    c = results["counts"]
-    pr = results["probe"]
-    md = ["# softgrasp evaluation", "",
-          f"Run `{results['run']}` on test objects from `{results['objects']}`"
-          f" ({results['backend']} backend): {c['requested']} requested, {c['scored']} scored,"
-          f" {c['infeasible']} infeasible, {c['probe_failed']} whose probe failed.", "",
-          *[f"- not scored: {e['shape']} `{e['object']}`: {e['reason']}"
-            for e in c["excluded"]],
-          "", methods_table_markdown(results), "",
-          *[f"- {name} not evaluated: {why}" for name, why in results["methods_skipped"].items()],
-          "", f"table_recursive is scored {results['table_recursive_scoring']}.", "",
-          f"Probe over {pr['n']} probed objects: |D error| median {_pct(pr['median_abs_d_error'])},"
-          f" 90th percentile {_pct(pr['p90_abs_d_error'])}, maximum"
-          f" {_pct(pr['max_abs_d_error'])}; above 10%: {_pct(pr['share_abs_d_error_above_10pct'])}"
-          f" of objects, above 50%: {_pct(pr['share_abs_d_error_above_50pct'])}."
-          f" Queries outside the table's hull: {100 * results['outside_table_hull_rate']:.0f}%.",
-          "", "## Deformability (the paper's Fig. 5) and its error", "",
-          f"![deformability]({plots['deformability']})", "",
-          "## Command against the oracle", "", f"![commands]({plots['commands']})", "",
-          "## Success and excess force", "", f"![methods]({plots['methods']})", "",
-          "## Recursive refinement", "", f"![refinement]({plots['refinement']})", ""]
+    """report.md and its figures in ``out``; ``labels``, ``d_true``, ``commands``, ``oracle``
+    and ``outcomes`` list the scored objects in one order."""
+    checks = figures.check_probes(labels, d_true)
+    made = [
+        ("Deformability: typical probes (the paper's Fig. 5) and the probe's error",
+         save_figure(figures.deformability_figure(labels, checks), out / "deformability.png"),
+         figures.DEFORMABILITY_CAPTION.format(n=len(figures.fig5_picks(checks)),
+                                              r2=figures.MIN_R_SQUARED,
+                                              typ=100 * figures.TYPICAL_D_ERROR),
+         atypical_markdown(checks)),
+        ("Each method's command against the oracle",
+         save_figure(figures.commands_figure(commands, oracle, outcomes),
+                     out / "commands.png"), figures.COMMANDS_CAPTION, []),
+        ("Success and excess force per method",
+         save_figure(figures.methods_figure(results), out / "methods.png"),
+         figures.METHODS_CAPTION, []),
+        ("Recursive refinement on the test stream",
+         save_figure(figures.refinement_figure(results["refinement_curve"]),
+                     out / "refinement.png"), figures.REFINEMENT_CAPTION, []),
+    ]
+    md = ["# softgrasp evaluation", "", *preamble_markdown(results), "",
+          "## Results", "", methods_table_markdown(results), "",
+          "*Table. One row per method over the scored test objects; success with its Wilson"
+          " 95% interval, excess F/F* − 1 over the successes, failure rates by kind and the"
+          " median decision time (see the glossary).*", "",
+          *probe_markdown(results), ""]
+    for k, (title, name, caption, extra) in enumerate(made, 1):
+        md += [f"## Figure {k}. {title}", "", f"![Figure {k}]({name})", "",
+               f"*Figure {k}. {caption}*", ""]
+        if extra:
+            md += [*extra, ""]
+    md += ["## Glossary", "", *glossary_markdown(results), ""]
     path = out / "report.md"
     atomic_write_text(path, "\n".join(md))
     return path
+
+
+def preamble_markdown(results: dict[str, Any]) -> list[str]:
+    """What was run and on what; how many test objects were left out, and why."""
+    c = results["counts"]
+    excluded = c.get("excluded", [])
+    sb3_on = results.get("sb3_trained_on")
+    wall = results.get("wall_time_s")
+    lines = [f"Run `{results['run']}`, evaluated on the {results['backend']} backend of its"
+             " config" + (f" (its SB3 agent trained on {sb3_on})" if sb3_on else "")
+             + f", on test objects from `{results['objects']}`"
+             + (f", in {wall:.0f} s" if isinstance(wall, int | float) else "") + "."
+             " The run's training curves are `learning_curve.png` in the run directory;"
+             " every object's numbers are in `per_object.csv` next to this report; the"
+             " methods and terms (excess, F*, D, hull, decision, ...) are defined in the"
+             " [glossary](#glossary) at the end.", "",
+             f"- requested: {c['requested']} test objects",
+             f"- scored: {c['scored']} (a finite oracle F*: some force lifted and held them)",
+             f"- infeasible: {c['infeasible']} (probed, but no force lifted them)",
+             f"- probe failures: {c['probe_failed']} (no observation to decide from)"]
+    lines += [f"- {k.replace('_', ' ')}: {v}" for k, v in c.items()
+              if k not in ("requested", "scored", "infeasible", "probe_failed", "excluded")
+              and isinstance(v, int | float)]
+    lines.append("")
+    if excluded:
+        why = Counter(_reason_kind(e["reason"]) for e in excluded)
+        lines += [f"{len(excluded)} of {c['requested']} objects were excluded from scoring ("
+                  + ", ".join(f"{n} {k}" for k, n in why.most_common()) + "):", "",
+                  "| object | shape | reason |", "|---|---|---|",
+                  *[f"| `{e['object']}` | {e['shape']} | {_cell(e['reason'])} |"
+                    for e in excluded]]
+    else:
+        lines.append(f"No object was excluded: all {c['requested']} were scored.")
+    skipped = results.get("methods_skipped") or {}
+    if skipped:
+        lines += ["", *[f"- {m} was not evaluated: {why}" for m, why in skipped.items()]]
+    prov = results.get("provenance") or {}
+    if prov.get("commands"):
+        lines += ["", "Made by (train, then evaluate), at commit"
+                  f" `{prov.get('commit', 'unknown')}`"
+                  + (" with uncommitted changes" if prov.get("dirty") else "") + ":", "",
+                  "```bash", *prov["commands"], "```"]
+    return lines
+
+
+def _reason_kind(reason: str) -> str:
+    """A short name for an exclusion reason (the reasons of envs.oracle and oracle_labels)."""
+    r = str(reason).lower()
+    for needle, kind in (("probe", "probe failure"), ("oracle failed", "oracle error"),
+                         ("diverged", "simulation diverged"),
+                         ("crush", "crushed before any force lifted it"),
+                         ("no force up to", "not lifted up to the oracle's cap")):
+        if needle in r:
+            return kind
+    return "infeasible"
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def probe_markdown(results: dict[str, Any]) -> list[str]:
+    pr = results["probe"]
+    hull = results.get("outside_table_hull_rate")
+    return [f"Probe over {pr['n']} probed objects: |D error| median"
+            f" {_pct(pr['median_abs_d_error'])}, 90th percentile {_pct(pr['p90_abs_d_error'])},"
+            f" maximum {_pct(pr['max_abs_d_error'])}; above 10%:"
+            f" {_pct(pr['share_abs_d_error_above_10pct'])} of objects, above 50%:"
+            f" {_pct(pr['share_abs_d_error_above_50pct'])}."
+            + ("" if hull is None else f" Test queries outside the table's hull: {_pct(hull)}.")
+            + "".join(f" No true D for {e.get('shape', '')} `{e.get('object', '?')}`:"
+                      f" {e.get('reason', 'unknown')}." for e in pr.get("no_truth") or [])]
+
+
+def atypical_markdown(checks: Sequence[figures.ProbeCheck]) -> list[str]:
+    """The scored objects whose probe is not typical (and so not drawn in Fig. 5)."""
+    bad = [c for c in checks if c.why is not None]
+    if not bad:
+        return [f"Every scored object's probe is typical (fit sound, |D error| ≤"
+                f" {100 * figures.TYPICAL_D_ERROR:.0f}%)."]
+    return [f"Atypical probes, {len(bad)} of {len(checks)} scored objects (not drawn on the"
+            " left; crosses on the right):", "",
+            "| object | shape | measured D (N/m) | true D (N/m) | D error | R² | why |",
+            "|---|---|---|---|---|---|---|",
+            *[f"| `{c.object}` | {c.shape} | {c.measured_d:.0f} | {_num(c.true_d)} |"
+              f" {_pct(c.d_error)} | {_num(c.r_squared, '.3f')} | {_cell(c.why)} |"
+              for c in bad]]
+
+
+def glossary_markdown(results: dict[str, Any]) -> list[str]:
+    base = results.get("baselines") or {}
+    mu = base.get("nominal_friction")
+    ratio = base.get("weight_ratio_f_over_w")
+    fill = {"scoring": results.get("table_recursive_scoring", "prequential"),
+            "mu": f" (here {mu:g})" if mu is not None else "",
+            "ratio": f" (here {ratio:.3g})" if ratio is not None else ""}
+    lines = ["Methods (each turns the probe observation into a squeeze force per palm,"
+             " clipped to the action space):", ""]
+    lines += [f"- **{m}**: {text.format(**fill)}" for m, text in METHOD_GLOSSARY.items()]
+    lines += ["", "Metrics and terms:", ""]
+    lines += [f"- **{k}**: {v}" for k, v in METRIC_GLOSSARY.items()]
+    return lines
+
+
+def _num(v: float, fmt: str = ".0f") -> str:
+    return "–" if v is None or not math.isfinite(v) else format(v, fmt)
 
 
 def _pct(v: float | None) -> str:
@@ -167,7 +273,8 @@ def print_summary(results: dict[str, Any]) -> None:
 
     c = results["counts"]
     t = Table(title=f"{c['scored']} of {c['requested']} test objects from {results['objects']}"
-                    f" scored ({c['requested'] - c['scored']} not: see report.md)")
+                    f" scored ({c['requested'] - c['scored']} not: see report.md)",
+              caption="excess: F/F* - 1 over successes; 95% CI: Wilson (report.md's glossary)")
     for col in ("method", "success", "95% CI", "median excess", "p90 excess", "slip", "drop",
                 "crush", "decision ms"):
         t.add_column(col, justify="right" if col != "method" else "left")

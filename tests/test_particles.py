@@ -11,7 +11,7 @@ import pytest
 
 from envs.lattice import SPRING_SETS, Lattice, discretize
 from envs.objects import ObjectSpec
-from envs.oracle import min_grasp_force
+from envs.oracle import OracleSettings, min_grasp_force
 from envs.physics import particle_kernel
 from envs.physics.base import GraspBackend, SimulationDiverged, lift_peak_accel_m_s2
 from envs.physics.particles import ParticleBackend, ParticleSettings
@@ -336,7 +336,10 @@ def test_rigid_limit_oracle_is_the_coulomb_force():
                           hold_s=0.1)
     a_max = lift_peak_accel_m_s2(trial.lift_height_m, trial.lift_duration_s)
     coulomb = spec.mass_kg * (9.81 + a_max) / (2 * spec.friction)
-    res = min_grasp_force(ParticleBackend(batch_size=8), spec, tol=0.02, trial=trial)
+    # No scan above F* for the crush: at 16 N and more this 20 g object trails the palms
+    # by more than the 20 um tolerance (its elastic hang grows), beside the point here.
+    res = min_grasp_force(ParticleBackend(batch_size=8), spec, tol=0.02, trial=trial,
+                          settings=OracleSettings(window_growth=0))
     assert res.feasible and res.monotone
     assert res.force_n == pytest.approx(coulomb, rel=0.03)
 
