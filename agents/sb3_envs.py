@@ -14,6 +14,7 @@ import math
 import os
 import time
 from collections import deque
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -26,8 +27,9 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from envs.objects import ObjectFamily, ObjectSpec
+from envs.oracle import coulomb_force_n
 from envs.rig import SimulationDiverged
-from envs.squeeze_lift import SqueezeLiftEnv
+from envs.squeeze_lift import SqueezeLiftEnv, action_to_command, command_to_action
 from envs.trial import TrialSettings
 
 logger = logging.getLogger(__name__)
@@ -41,8 +43,97 @@ PROGRESS_COLUMNS = ("timesteps", "episodes", "mean_reward", "success_rate", "mea
 _LOG_FLOOR = 1e-6
 # Episodes over which the training progress (reward, success) is averaged.
 _PROGRESS_WINDOW = 100
+# Weight floor of the Coulomb prior (a zero reading would give a zero prior and log(0)).
+_MIN_WEIGHT_N = 1e-6
 # Objects redrawn in a row before a diverging probe is taken as a broken setup.
 _MAX_RESET_REDRAWS = 10
+
+
+# -- the policy's action and the grasp command --------------------------------------------
+@dataclass(frozen=True)
+class ActionMap:
+    """Policy action in [-1, 1] -> grasp command (N or m), and back.
+
+    ``residual_scale == 0``: the env's own linear :func:`action_to_command`. Otherwise the
+    residual on the physics prior: F = F_c(W) · exp(residual_scale · a), with F_c the rigid
+    two-palm Coulomb estimate from the scale's weight W (observation ``weight_index``), the
+    family's documented ``friction`` and the lift's peak acceleration; action 0 is the prior
+    itself, and the policy learns a bounded log-correction (scale 0.5: ×0.61 … ×1.65).
+    Works on scalars, NumPy arrays and torch tensors (the warm start differentiates it).
+    """
+
+    command_max: float
+    residual_scale: float = 0.0
+    friction: float = 1.0
+    accel_m_s2: float = 0.0
+    weight_index: int = 0
+
+    @property
+    def residual(self) -> bool:
+        return self.residual_scale > 0
+
+    def prior_n(self, weight_n: Any) -> Any:
+        """The Coulomb prior F_c(W), N (weights floored at 1 µN to keep logs finite)."""
+        w = weight_n.clamp(min=_MIN_WEIGHT_N) if hasattr(weight_n, "clamp") else np.maximum(
+            np.asarray(weight_n, dtype=np.float64), _MIN_WEIGHT_N)
+        return coulomb_force_n(self.friction, weight_n=w, accel_m_s2=self.accel_m_s2)
+
+    def command(self, action: Any, weight_n: Any) -> Any:
+        """The command of ``action`` for an object of weight ``weight_n``."""
+        if not self.residual:
+            return action_to_command(action, self.command_max)
+        if hasattr(action, "clamp"):
+            import torch as th
+
+            factor = th.exp(self.residual_scale * action.clamp(-1.0, 1.0))
+            return (self.prior_n(weight_n) * factor).clamp(max=self.command_max)
+        factor = np.exp(self.residual_scale * np.clip(action, -1.0, 1.0))
+        return np.minimum(self.prior_n(weight_n) * factor, self.command_max)
+
+    def action(self, command: Any, weight_n: Any) -> Any:
+        """The policy action whose command is ``command`` (clipped to [-1, 1])."""
+        if not self.residual:
+            return command_to_action(command, self.command_max)
+        ratio = np.maximum(np.asarray(command, dtype=np.float64), 1e-9) / self.prior_n(
+            np.asarray(weight_n, dtype=np.float64))
+        return np.clip(np.log(ratio) / self.residual_scale, -1.0, 1.0)
+
+    def to_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+
+def family_friction(object_family: Any) -> float:
+    """The friction a learner may assume: the family's documented one, or for a list of
+    specs their median friction."""
+    if isinstance(object_family, ObjectFamily):
+        return object_family.documented_friction
+    if isinstance(object_family, (str, os.PathLike)):
+        return ObjectFamily.load(object_family).documented_friction
+    return float(np.median([spec.friction for spec in object_family]))
+
+
+class ResidualAction(gym.Wrapper):
+    """Maps the policy's action through an :class:`ActionMap` to the env's own action, so
+    the env stays unchanged; it must see the raw observation (the weight)."""
+
+    def __init__(self, env: gym.Env, action_map: ActionMap) -> None:
+        super().__init__(env)
+        self.action_map = action_map
+        self._weight_n = 0.0
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self._weight_n = float(obs[self.action_map.weight_index])
+        return obs, info
+
+    def step(self, action):
+        a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        command = float(self.action_map.command(a, self._weight_n))
+        env_action = np.array([command_to_action(command, self.action_map.command_max)],
+                              dtype=np.float32)
+        obs, reward, terminated, truncated, info = self.env.step(env_action)
+        info["policy_action"] = a
+        return obs, reward, terminated, truncated, info
 
 
 # -- observation features and env construction -------------------------------------------
@@ -91,17 +182,22 @@ class TrainingInfo(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
-def make_training_env(env_kwargs: dict[str, Any], use_log_features: bool) -> gym.Env:
-    """One training env: SqueezeLiftEnv → TrainingInfo → (log features) → Monitor."""
+def make_training_env(env_kwargs: dict[str, Any], use_log_features: bool,
+                      action_map: ActionMap | None = None) -> gym.Env:
+    """One training env: SqueezeLiftEnv → TrainingInfo → (residual action) → (log features)
+    → Monitor."""
     env: gym.Env = TrainingInfo(SqueezeLiftEnv(**env_kwargs))
+    if action_map is not None and action_map.residual:
+        env = ResidualAction(env, action_map)
     if use_log_features:
         env = LogFeatures(env)
     return Monitor(env)
 
 
-def make_vec_env(env_kwargs: dict[str, Any], n_envs: int, use_log_features: bool) -> VecEnv:
+def make_vec_env(env_kwargs: dict[str, Any], n_envs: int, use_log_features: bool,
+                 action_map: ActionMap | None = None) -> VecEnv:
     """``n_envs`` training envs: in-process for one, else spawned SubprocVecEnv workers."""
-    factory = partial(make_training_env, dict(env_kwargs), use_log_features)
+    factory = partial(make_training_env, dict(env_kwargs), use_log_features, action_map)
     if n_envs == 1:
         return DummyVecEnv([factory])
     # spawn: numba and PyBullet state must not be forked mid-flight (as in oracle_labels).

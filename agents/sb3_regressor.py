@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
@@ -50,31 +50,36 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from agents.sb3_envs import (
     PROGRESS_COLUMNS,
     PROGRESS_FILE,
+    ActionMap,
     ProgressCallback,
     TrialsProgressBar,
     env_kwargs_from_json,
     env_kwargs_to_json,
+    family_friction,
     log_features,
     make_vec_env,
 )
 from agents.sb3_settings import ALGORITHMS, PREFILL_MODES, SB3Settings
-from agents.sb3_warm_start import build_model, warm_start
+from agents.sb3_warm_start import TD3BC, build_model, warm_start
 from envs.files import atomic_write_bytes, atomic_write_json
 from envs.oracle_labels import OracleLabel
-from envs.squeeze_lift import SqueezeLiftEnv, action_to_command
+from envs.squeeze_lift import SqueezeLiftEnv
 
 __all__ = ["ALGORITHMS", "META_FILE", "MODEL_FILE", "PREFILL_MODES", "PROGRESS_COLUMNS",
            "PROGRESS_FILE", "REPLAY_FILE", "VECNORMALIZE_FILE", "SB3Regressor", "SB3Settings"]
 
 logger = logging.getLogger(__name__)
 
-_ALGORITHM_CLASSES: dict[str, type[BaseAlgorithm]] = {"td3": TD3, "sac": SAC, "ppo": PPO}
+_ALGORITHM_CLASSES: dict[str, type[BaseAlgorithm]] = {"td3": TD3BC, "sac": SAC, "ppo": PPO}
 
 MODEL_FILE = "sb3_model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 REPLAY_FILE = "sb3_replay.pkl"
 META_FILE = "sb3_meta.json"
-META_VERSION = 1
+BC_FILE = "sb3_bc.npz"
+META_VERSION = 2
+"""2: the action map (residual on the Coulomb prior) is saved; a version-1 save was
+trained with the env's linear action map and loads with ``action_mode="absolute"``."""
 
 @contextmanager
 def _one_torch_thread() -> Iterator[None]:
@@ -120,6 +125,8 @@ class SB3Regressor:
         self.command_max: float = probe_env.command_max
         self._reward_weights = probe_env.reward_weights
         self._rig_setup = probe_env.rig_setup
+        self.action_map = self._make_action_map(probe_env)
+        """Policy action -> command: linear, or the residual on the Coulomb prior."""
         probe_env.close()
         self._model: BaseAlgorithm | None = None
         self._vecnorm: VecNormalize | None = None
@@ -172,7 +179,8 @@ class SB3Regressor:
                                    "prefill_transitions": 0, "critic_pretrain_loss": math.nan,
                                    "warm_start_wall_s": 0.0}
         resume = not reset_num_timesteps and self._model is not None
-        self._venv = venv = make_vec_env(self.env_kwargs, s.n_envs, s.log_features)
+        self._venv = venv = make_vec_env(self.env_kwargs, s.n_envs, s.log_features,
+                                         self.action_map)
         try:
             vecnorm = VecNormalize(venv, norm_obs=True, norm_reward=False)
             if resume:
@@ -194,7 +202,7 @@ class SB3Regressor:
                 if do_warm:
                     self.warm_start_summary = warm_start(
                         self._model, vecnorm, usable, s, control_mode=self.control_mode,
-                        command_max=self.command_max, rig=self._rig_setup,
+                        command_max=self.action_map, rig=self._rig_setup,
                         weights=self._reward_weights, progress=progress)
             summary.update(self.warm_start_summary)
             remaining = s.total_timesteps - (self._model.num_timesteps if resume else 0)
@@ -246,8 +254,9 @@ class SB3Regressor:
             raise ValueError(f"observations must have shape (n, {n_obs}), got {obs.shape}")
         with _one_torch_thread():
             actions, _ = model.predict(self._normalize(obs), deterministic=True)
-        return action_to_command(np.asarray(actions, dtype=np.float64).reshape(len(obs)),
-                                 self.command_max)
+        weight_n = obs[:, self.action_map.weight_index].astype(np.float64)
+        return np.asarray(self.action_map.command(
+            np.asarray(actions, dtype=np.float64).reshape(len(obs)), weight_n), dtype=np.float64)
 
     def save(self, directory: str | Path) -> None:
         """Write sb3_model.zip, vecnormalize.pkl (+ sb3_replay.pkl for TD3/SAC) and
@@ -261,11 +270,16 @@ class SB3Regressor:
         atomic_write_bytes(out / VECNORMALIZE_FILE, self._vecnorm_bytes())
         if getattr(model, "replay_buffer", None) is not None:
             atomic_write_bytes(out / REPLAY_FILE, _to_bytes(model.save_replay_buffer))
+        if isinstance(model, TD3BC) and model.bc_feats is not None:
+            # The behaviour-cloning targets: a resumed TD3+BC run goes on cloning them.
+            assert model.bc_actions is not None
+            atomic_write_bytes(out / BC_FILE, _to_bytes(lambda fh: np.savez(
+                fh, feats=model.bc_feats, actions=model.bc_actions.numpy()[:, 0])))
         env_json, dropped = env_kwargs_to_json(self.env_kwargs)
         meta = {"version": META_VERSION, "settings": self.settings.to_dict(),
                 "env_kwargs": env_json, "env_kwargs_dropped": dropped,
                 "backend": self.backend, "control_mode": self.control_mode,
-                "command_max": self.command_max,
+                "command_max": self.command_max, "action_map": self.action_map.to_dict(),
                 "observation_names": list(self.observation_names),
                 "num_timesteps": self.num_timesteps,
                 "warm_start_summary": self.warm_start_summary}
@@ -282,15 +296,23 @@ class SB3Regressor:
             raise ValueError(f"{path} holds no {META_FILE}: not a saved SB3Regressor (or the"
                              " save was interrupted)")
         meta = json.loads(meta_path.read_text())
-        settings = SB3Settings.from_dict(meta["settings"])
+        saved = dict(meta["settings"])
+        saved.setdefault("action_mode", "absolute")  # a version-1 save: the linear map
+        settings = SB3Settings.from_dict(saved)
         kwargs = env_kwargs if env_kwargs is not None else env_kwargs_from_json(
             meta["env_kwargs"])
         agent = cls(settings, kwargs)
+        if meta.get("action_map"):  # the map it was trained with, whatever the env now says
+            agent.action_map = ActionMap(**meta["action_map"])
         if tuple(meta["observation_names"]) != agent.observation_names:
             raise ValueError(f"{path}: saved observation_names {meta['observation_names']}"
                              f" differ from the env's {list(agent.observation_names)}")
         algo = _ALGORITHM_CLASSES[settings.algorithm]
         agent._model = algo.load(path / MODEL_FILE, device="cpu")
+        bc_path = path / BC_FILE
+        if bc_path.is_file() and isinstance(agent._model, TD3BC):
+            with np.load(bc_path) as bc:
+                agent._model.set_bc(bc["feats"], bc["actions"], settings.bc_alpha)
         replay = path / REPLAY_FILE
         if replay.is_file() and hasattr(agent._model, "load_replay_buffer"):
             agent._model.load_replay_buffer(replay)
@@ -301,6 +323,17 @@ class SB3Regressor:
         return agent
 
     # -- helpers ----------------------------------------------------------------------------
+    def _make_action_map(self, env: SqueezeLiftEnv) -> ActionMap:
+        if self.settings.action_mode == "absolute":
+            return ActionMap(self.command_max)
+        if self.control_mode != "force":
+            raise ValueError("SB3Settings.action_mode='residual' needs control_mode='force'"
+                             " (the prior is a force); use action_mode='absolute'")
+        return ActionMap(self.command_max, self.settings.residual_scale,
+                         family_friction(env.object_family),
+                         env.trial_settings.lift_peak_accel_m_s2(),
+                         self.observation_names.index("weight_n"))
+
     def _require_model(self) -> BaseAlgorithm:
         if self._model is None:
             raise RuntimeError("the SB3Regressor has no model yet: call fit() or load() first")

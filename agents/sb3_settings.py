@@ -14,6 +14,7 @@ from envs.validation import Bounds, check_bool, check_choice, check_range, valid
 
 ALGORITHMS = ("td3", "sac", "ppo")
 PREFILL_MODES = ("trials", "labels", "none")
+ACTION_MODES = ("residual", "absolute")
 
 _COUNT = Bounds(0, 1e9, integer=True)
 _SETTINGS_BOUNDS = {
@@ -27,6 +28,9 @@ _SETTINGS_BOUNDS = {
     "seed": Bounds(0, 2**32 - 1, integer=True),
     "critic_pretrain_steps": Bounds(0, 1e7, integer=True),
     "progress_interval": Bounds(1, 1e9, integer=True),
+    "residual_scale": Bounds(0.0, 5.0, low_inclusive=False),
+    "gamma": Bounds(0.0, 1.0),
+    "bc_alpha": Bounds(0.0, 1e6),
 }
 _LAYER_WIDTH = Bounds(1, 1e5, integer=True)
 _FORCE_FACTOR = Bounds(1e-3, 1e3)
@@ -71,10 +75,24 @@ class SB3Settings:
     """Feed log(observation + 1e-6) to the networks (weight and D span decades)."""
     progress_interval: int = 100
     """Timesteps between rows of sb3_progress.csv."""
+    action_mode: str = "residual"
+    """"residual": the action is a log-multiplier on the Coulomb prior from the measured
+    weight, F = W(1 + a_max/g)/(2 mu_nominal) · exp(residual_scale · action) (force mode
+    only); "absolute": the env's linear map of [-1, 1] onto [0, max_force_n]."""
+    residual_scale: float = 0.5
+    """Log-range of the residual: 0.5 lets the policy reach ×0.61 … ×1.65 of the prior."""
+    gamma: float = 0.0
+    """Discount. Episodes are one grasp (terminated=True), so Q is the one-step expected
+    reward; 0 makes that explicit (no bootstrapped target at all)."""
+    bc_alpha: float = 0.0
+    """TD3 only: > 0 adds TD3+BC's behaviour-cloning term to the actor loss,
+    -λ·Q(s, π(s)) + (π(s) - a_label(s))², λ = bc_alpha / mean|Q|, on the warm-start
+    labels' observations and target actions (0: plain TD3)."""
 
     def __post_init__(self) -> None:
         check_choice("SB3Settings.algorithm", self.algorithm, ALGORITHMS)
         check_choice("SB3Settings.prefill", self.prefill, PREFILL_MODES)
+        check_choice("SB3Settings.action_mode", self.action_mode, ACTION_MODES)
         for name in ("warm_start", "log_features"):
             check_bool(f"SB3Settings.{name}", getattr(self, name))
         validate_fields(self, _SETTINGS_BOUNDS)

@@ -28,12 +28,13 @@ import torch as th
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.sb3_envs import log_features
+from agents.sb3_envs import ActionMap, log_features
 from envs.oracle_labels import OracleLabel
 from envs.rig import RigSetup
-from envs.squeeze_lift import RewardWeights, action_to_command, command_to_action, grasp_reward
+from envs.squeeze_lift import RewardWeights, grasp_reward
 from envs.trial import grasp_trial
 
 if TYPE_CHECKING:
@@ -53,12 +54,70 @@ _PPO_MIN_STEPS = 4
 
 
 # -- the SB3 algorithm --------------------------------------------------------------------
+class TD3BC(TD3):
+    """TD3 with TD3+BC's actor loss (Fujimoto & Gu 2021), -λ·Q(s, π(s)) + (π(s') - a')²,
+    λ = bc_alpha / mean|Q|, where (s', a') are the warm start's label observations and
+    target actions (not the replay buffer's actions: the pre-fill spreads those over
+    0.7 … 1.6 F* on purpose, and cloning them would pull toward their mean). Without
+    :meth:`set_bc` (or after a load) it is plain TD3."""
+
+    bc_feats: np.ndarray | None = None
+    bc_actions: th.Tensor | None = None
+    bc_alpha: float = 0.0
+
+    def set_bc(self, feats: np.ndarray, actions: np.ndarray, alpha: float) -> None:
+        """Label features (un-normalized: the obs statistics move during RL), actions."""
+        self.bc_feats = np.asarray(feats, dtype=np.float32)
+        self.bc_actions = th.as_tensor(np.asarray(actions, dtype=np.float32).reshape(-1, 1))
+        self.bc_alpha = float(alpha)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "bc_feats", "bc_actions"]
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        if self.bc_feats is None or self.bc_alpha <= 0:
+            return super().train(gradient_steps, batch_size)
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        vecnorm = self._vec_normalize_env
+        feats = self.bc_feats if vecnorm is None else vecnorm.normalize_obs(self.bc_feats)
+        bc_obs = th.as_tensor(feats, dtype=th.float32)
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            data = self.replay_buffer.sample(batch_size, env=vecnorm)  # type: ignore[union-attr]
+            with th.no_grad():
+                noise = data.actions.clone().normal_(0, self.target_policy_noise).clamp(
+                    -self.target_noise_clip, self.target_noise_clip)
+                next_actions = (self.actor_target(data.next_observations) + noise).clamp(-1, 1)
+                next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
+                target = data.rewards + (1 - data.dones) * self.gamma * th.min(
+                    next_q, dim=1, keepdim=True)[0]
+            critic_loss = sum(th.nn.functional.mse_loss(q, target)
+                              for q in self.critic(data.observations, data.actions))
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()  # type: ignore[union-attr]
+            self.critic.optimizer.step()
+            if self._n_updates % self.policy_delay == 0:
+                q = self.critic.q1_forward(data.observations, self.actor(data.observations))
+                lam = self.bc_alpha / q.abs().mean().detach().clamp(min=1e-6)
+                idx = th.randint(len(bc_obs), (min(batch_size, len(bc_obs)),))
+                bc = th.mean((self.actor(bc_obs[idx]) - self.bc_actions[idx]) ** 2)
+                actor_loss = -lam * q.mean() + bc
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        return None
+
+
 def build_model(settings: SB3Settings, env: VecNormalize, warm: bool,
                 n_prefill: int) -> BaseAlgorithm:
     """The SB3 algorithm of ``settings`` on ``env``; ``warm``: acting with the
     pre-trained actor from the first step, with room for ``n_prefill`` transitions."""
     s = settings
-    common: dict[str, Any] = {"learning_rate": s.learning_rate, "seed": s.seed,
+    common: dict[str, Any] = {"learning_rate": s.learning_rate, "seed": s.seed, "gamma": s.gamma,
                               "verbose": 0, "device": "cpu"}
     arch = list(s.net_arch)
     # Room for every transition of this run: a buffer that wraps would drop the pre-fill.
@@ -69,7 +128,7 @@ def build_model(settings: SB3Settings, env: VecNormalize, warm: bool,
                  if s.action_noise_std > 0 else None)
         # Target-policy noise is inert in one-step episodes (docs/measurements.md, 'Design
         # notes'); kept equal to the action noise as in the measured run.
-        return TD3("MlpPolicy", env, buffer_size=buffer_size, batch_size=s.batch_size,
+        return TD3BC("MlpPolicy", env, buffer_size=buffer_size, batch_size=s.batch_size,
                    learning_starts=learning_starts, action_noise=noise,
                    target_policy_noise=max(s.action_noise_std, LOG_STD_MIN),
                    train_freq=1, gradient_steps=-1,
@@ -90,18 +149,20 @@ def build_model(settings: SB3Settings, env: VecNormalize, warm: bool,
 
 # -- the warm start -----------------------------------------------------------------------
 def warm_start(model: BaseAlgorithm, vecnorm: VecNormalize, labels: list[OracleLabel],
-               settings: SB3Settings, *, control_mode: str, command_max: float,
+               settings: SB3Settings, *, control_mode: str, command_max: float | ActionMap,
                rig: RigSetup, weights: RewardWeights, progress: bool = False
                ) -> dict[str, Any]:
     """Seed the obs statistics, pre-train the actor, pre-fill and pre-train the critic.
 
-    ``control_mode``, ``command_max``, ``rig`` and ``weights`` are the training env's.
+    ``control_mode``, ``rig`` and ``weights`` are the training env's; ``command_max`` its
+    command range or the agent's :class:`ActionMap` (residual on the Coulomb prior).
     Returns the summary entries of the warm start.
     """
     if control_mode != "force":
         raise ValueError("warm_start needs control_mode='force' (labels give F*, not a"
                          " palm travel); set SB3Settings.warm_start=False")
     s = settings
+    amap = _as_map(command_max)
     t0 = time.perf_counter()
     rng = np.random.default_rng(s.seed)
     raw = np.stack([np.asarray(lab.observation, dtype=np.float32) for lab in labels])
@@ -111,20 +172,28 @@ def warm_start(model: BaseAlgorithm, vecnorm: VecNormalize, labels: list[OracleL
     rms.var = feats.var(axis=0).astype(np.float64)
     rms.count = float(len(feats))
     target_n = np.array([lab.force_n for lab in labels]) * (1.0 + s.force_margin)
+    weight_n = raw[:, amap.weight_index].astype(np.float64)
     loss, rel = pretrain_actor(model, vecnorm.normalize_obs(feats), target_n, rng, s,
-                               command_max, progress)
+                               amap, progress, weight_n=weight_n)
     out: dict[str, Any] = {"warm_start": True, "pretrain_loss": loss,
                            "pretrain_median_rel_error": rel, "pretrain_labels": len(labels)}
     buffer = getattr(model, "replay_buffer", None)
     if buffer is not None and s.prefill != "none":
-        obs, actions, rewards = prefill_transitions(labels, feats, s, rig, weights, command_max,
+        obs, actions, rewards = prefill_transitions(labels, feats, s, rig, weights, amap,
                                                     progress)
         add_to_buffer(model, obs, actions, rewards)
         out["prefill_transitions"] = len(rewards)
         out["prefill_success_rate"] = float(np.mean(rewards > 0))
         out["critic_pretrain_loss"] = pretrain_critic(model, vecnorm, s, progress)
+    if s.bc_alpha > 0 and isinstance(model, TD3BC):
+        model.set_bc(feats, amap.action(target_n, weight_n), s.bc_alpha)
+        out["bc_alpha"] = s.bc_alpha
     out["warm_start_wall_s"] = time.perf_counter() - t0
     return out
+
+
+def _as_map(command_max: float | ActionMap) -> ActionMap:
+    return command_max if isinstance(command_max, ActionMap) else ActionMap(float(command_max))
 
 
 # -- actor ------------------------------------------------------------------------------
@@ -147,20 +216,26 @@ def actor_parameters(model: BaseAlgorithm) -> list[th.nn.Parameter]:
     return [p for name, p in model.policy.named_parameters() if name != "log_std"]
 
 
-def relative_loss(action: th.Tensor, target_n: th.Tensor, command_max: float) -> th.Tensor:
-    """Mean squared relative error of the commanded force (the env's action mapping)."""
-    command = action_to_command(action, command_max)
+def relative_loss(action: th.Tensor, target_n: th.Tensor, command_max: float | ActionMap,
+                  weight_n: th.Tensor | None = None) -> th.Tensor:
+    """Mean squared relative error of the commanded force (the agent's action mapping:
+    the env's linear one, or the residual on the prior of ``weight_n``)."""
+    command = _as_map(command_max).command(action, weight_n)
     return th.mean(((command - target_n) / target_n) ** 2)
 
 
 def pretrain_actor(model: BaseAlgorithm, obs_norm: np.ndarray, target_n: np.ndarray,
                    rng: np.random.Generator, settings: SB3Settings,
-                   command_max: float, progress: bool = False) -> tuple[float, float]:
+                   command_max: float | ActionMap, progress: bool = False,
+                   weight_n: np.ndarray | None = None) -> tuple[float, float]:
     """Regress the deterministic command on the target with a relative squared error;
     returns the final loss and the median relative error of the command."""
     s = settings
+    amap = _as_map(command_max)
     obs_t = th.as_tensor(obs_norm, dtype=th.float32)
     target_t = th.as_tensor(target_n, dtype=th.float32)
+    w = np.ones(len(target_n)) if weight_n is None else np.asarray(weight_n, dtype=np.float64)
+    weight_t = th.as_tensor(w, dtype=th.float32)
     log_std_target = math.log(max(s.action_noise_std, LOG_STD_MIN))
     params = actor_parameters(model)
     optimizer = th.optim.Adam(params, lr=s.learning_rate)
@@ -171,7 +246,7 @@ def pretrain_actor(model: BaseAlgorithm, obs_norm: np.ndarray, target_n: np.ndar
         for start in range(0, n, s.batch_size):
             idx = th.as_tensor(order[start:start + s.batch_size])
             action, log_std = deterministic_action(model, obs_t[idx])
-            loss = relative_loss(action[:, 0], target_t[idx], command_max)
+            loss = relative_loss(action[:, 0], target_t[idx], amap, weight_t[idx])
             if log_std is not None:
                 # SAC would otherwise start exploring at std ~1 around a good mean.
                 loss = loss + th.mean((log_std - log_std_target) ** 2)
@@ -181,8 +256,8 @@ def pretrain_actor(model: BaseAlgorithm, obs_norm: np.ndarray, target_n: np.ndar
     model.policy.set_training_mode(False)
     with th.no_grad():
         action, _ = deterministic_action(model, obs_t)
-        final = float(relative_loss(action[:, 0], target_t, command_max))
-        command = action_to_command(action[:, 0].numpy().astype(np.float64), command_max)
+        final = float(relative_loss(action[:, 0], target_t, amap, weight_t))
+        command = amap.command(action[:, 0].numpy().astype(np.float64), w)
     if isinstance(model, TD3):
         model.actor_target.load_state_dict(model.actor.state_dict())
     rel = float(np.median(np.abs(command / target_n - 1.0)))
@@ -193,21 +268,28 @@ def pretrain_actor(model: BaseAlgorithm, obs_norm: np.ndarray, target_n: np.ndar
 
 # -- replay pre-fill and critic ------------------------------------------------------------
 def prefill_transitions(labels: list[OracleLabel], feats: np.ndarray, settings: SB3Settings,
-                        rig: RigSetup, weights: RewardWeights, command_max: float,
-                        progress: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(obs features, actions, rewards) for each label at each F* multiple.
+                        rig: RigSetup, weights: RewardWeights,
+                        command_max: float | ActionMap, progress: bool = False
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(obs features, actions, rewards) for each label at each F* multiple (with a residual
+    map, the multiples the policy can reach: each force is its clipped action's command).
 
     With ``prefill="trials"`` one backend of ``len(prefill_force_factors)`` copies (where
     it batches) serves every label; a label whose trials diverge is skipped.
     """
     factors = np.asarray(settings.prefill_force_factors)
+    amap = _as_map(command_max)
     obs_rows, actions, rewards = [], [], []
     backend = rig.make_backend(batch_size=len(factors)) if settings.prefill == "trials" else None
     try:
         pairs = zip(labels, feats, strict=True)
         for lab, feat in _bar(pairs, "SB3 warm start: replay pre-fill", "label",
                               progress and backend is not None, total=len(labels)):
-            forces = np.clip(lab.force_n * factors, 0.0, command_max)
+            w = float(np.asarray(lab.observation)[amap.weight_index])
+            forces = np.clip(lab.force_n * factors, 0.0, amap.command_max)
+            acts = amap.action(forces, w)
+            if amap.residual:
+                forces = np.asarray(amap.command(acts, w), dtype=np.float64)
             if backend is None:
                 # Read off the label: below F* the object slips (crushing is not known).
                 outcomes = ["success" if f >= lab.force_n else "slipped" for f in forces]
@@ -225,7 +307,7 @@ def prefill_transitions(labels: list[OracleLabel], feats: np.ndarray, settings: 
                 outcomes = [r.outcome for r in results]
                 steady = [r.steady_force_n for r in results]
             obs_rows.append(np.repeat(feat[None], len(forces), axis=0))
-            actions.append(command_to_action(forces, command_max))
+            actions.append(acts)
             rewards.append(np.array([grasp_reward(o, f, weights)[0]
                                      for o, f in zip(outcomes, steady, strict=True)]))
     finally:

@@ -17,6 +17,9 @@ table:
   safety_margin: 0.05
 sb3:
   algorithm: td3
+  action_mode: residual     # log-multiplier on the Coulomb prior from the measured weight
+  residual_scale: 0.5       # the policy reaches x0.61 ... x1.65 of the prior
+  gamma: 0.0                # one-grasp episodes: Q is the expected one-step reward
   total_timesteps: 300
   n_envs: 2
 evaluate:

@@ -15,7 +15,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents import sb3_warm_start
-from agents.sb3_envs import TrainingInfo, log_features
+from agents.sb3_envs import ActionMap, ResidualAction, TrainingInfo, log_features
 from agents.sb3_regressor import (
     META_FILE,
     MODEL_FILE,
@@ -27,10 +27,16 @@ from agents.sb3_regressor import (
 )
 from agents.sb3_warm_start import prefill_transitions, relative_loss
 from envs.objects import ObjectSpec
-from envs.oracle import OracleSettings
+from envs.oracle import OracleSettings, coulomb_force_n
 from envs.oracle_labels import OracleLabel, label_objects
 from envs.rig import SimulationDiverged
-from envs.squeeze_lift import RewardWeights, action_to_command, command_to_action, grasp_reward
+from envs.squeeze_lift import (
+    RewardWeights,
+    SqueezeLiftEnv,
+    action_to_command,
+    command_to_action,
+    grasp_reward,
+)
 from envs.trial import GraspOutcome, TrialSettings
 
 # Heavy-ish, soft-ish small boxes: few lattice nodes and a large stable time step.
@@ -65,7 +71,8 @@ def _observations(labels: list[OracleLabel]) -> np.ndarray:
      ("action_noise_std", 2.0), ("learning_rate", 0.0), ("batch_size", 0),
      ("net_arch", ()), ("net_arch", (64, 0)), ("force_margin", -0.1), ("n_envs", 0),
      ("seed", -3), ("prefill", "bogus"), ("warm_start", "yes"),
-     ("prefill_force_factors", (1.0, -1.0))],
+     ("prefill_force_factors", (1.0, -1.0)), ("action_mode", "log"),
+     ("residual_scale", 0.0), ("gamma", 1.5), ("bc_alpha", -1.0)],
 )
 def test_bad_settings_raise_naming_the_field(field, value):
     with pytest.raises(ValueError, match=rf"SB3Settings\.{field}="):
@@ -121,7 +128,8 @@ def test_predict_before_fit_says_what_to_do():
 def test_predict_maps_actions_with_the_envs_rule(labels, monkeypatch):
     """predict_batch turns the policy's action into a command exactly as the env does."""
     agent = SB3Regressor(SB3Settings(**{**TINY, "total_timesteps": 0, "pretrain_epochs": 1,
-                                        "prefill": "none"}), ENV_KWARGS)
+                                        "prefill": "none", "action_mode": "absolute"}),
+                         ENV_KWARGS)
     agent.fit(labels, progress=False)
     actions = np.array([[-2.0], [-1.0], [-0.3], [0.0], [0.7], [1.0]], dtype=np.float32)
     monkeypatch.setattr(agent.model, "predict", lambda obs, deterministic: (actions, None))
@@ -130,6 +138,66 @@ def test_predict_maps_actions_with_the_envs_rule(labels, monkeypatch):
     np.testing.assert_array_equal(got, want)
     assert agent.command_max == ENV_KWARGS["max_force_n"]
     assert got[0] == 0.0 and got[-1] == ENV_KWARGS["max_force_n"]
+
+
+def _residual_map(scale: float = 0.5) -> ActionMap:
+    accel = QUICK_TRIAL.lift_peak_accel_m_s2()
+    return ActionMap(10.0, scale, friction=0.6, accel_m_s2=accel, weight_index=0)
+
+
+def test_residual_action_zero_is_the_coulomb_prior_and_inverts():
+    amap = _residual_map()
+    weights = np.array([0.5, 1.0, 2.0, 2.9])
+    prior = np.array([coulomb_force_n(0.6, weight_n=w, accel_m_s2=amap.accel_m_s2)
+                      for w in weights])
+    np.testing.assert_allclose(amap.command(np.zeros(4), weights), prior, rtol=1e-12)
+    np.testing.assert_allclose(amap.command(np.ones(4), weights),
+                               np.minimum(prior * math.exp(0.5), 10.0), rtol=1e-12)
+    np.testing.assert_allclose(amap.command(np.full(4, -3.0), weights), prior * math.exp(-0.5),
+                               rtol=1e-12)  # clipped to [-1, 1]
+    actions = np.array([-0.9, -0.2, 0.0, 0.6])
+    np.testing.assert_allclose(amap.action(amap.command(actions, weights), weights), actions,
+                               atol=1e-12)
+    # The torch form (the warm start's loss) is the same map.
+    got = amap.command(th.tensor(actions), th.tensor(weights)).numpy()
+    np.testing.assert_allclose(got, amap.command(actions, weights), rtol=1e-6)
+    assert ActionMap(10.0).command(0.0, 1.0) == action_to_command(0.0, 10.0)
+
+
+def test_residual_wrapper_sends_the_prior_to_the_env(labels):
+    """The wrapper leaves the env unchanged: action 0 commands exactly the prior."""
+    amap = _residual_map()
+    env = ResidualAction(TrainingInfo(SqueezeLiftEnv(**ENV_KWARGS)), amap)
+    try:
+        obs, _ = env.reset(seed=0, options={"object": SPECS[2]})
+        _, _, terminated, truncated, info = env.step(np.zeros(1, np.float32))
+    finally:
+        env.close()
+    assert terminated and not truncated
+    np.testing.assert_allclose(info["command"], amap.prior_n(float(obs[0])), rtol=1e-6)
+
+
+def test_residual_agent_predicts_through_the_prior_and_keeps_it(labels, tmp_path,
+                                                                 monkeypatch):
+    agent = SB3Regressor(SB3Settings(**{**TINY, "total_timesteps": 0, "pretrain_epochs": 1,
+                                        "prefill": "none"}), ENV_KWARGS)
+    assert agent.action_map.residual and agent.action_map.friction == 0.6
+    assert agent.action_map.accel_m_s2 == QUICK_TRIAL.lift_peak_accel_m_s2()
+    agent.fit(labels, progress=False)
+    assert agent.model.gamma == 0.0
+    obs = _observations(labels)
+    actions = np.linspace(-1.0, 1.0, len(obs), dtype=np.float32)[:, None]
+    monkeypatch.setattr(agent.model, "predict", lambda o, deterministic: (actions, None))
+    want = agent.action_map.command(actions[:, 0].astype(np.float64), obs[:, 0])
+    np.testing.assert_array_equal(agent.predict_batch(obs), want)
+    monkeypatch.undo()
+    before = agent.predict_batch(obs)
+    agent.save(tmp_path)
+    meta = json.loads((tmp_path / META_FILE).read_text())
+    assert meta["action_map"]["residual_scale"] == 0.5
+    loaded = SB3Regressor.load(tmp_path)
+    assert loaded.action_map == agent.action_map
+    np.testing.assert_array_equal(loaded.predict_batch(obs), before)
 
 
 def test_pretraining_loss_uses_the_envs_action_rule():
@@ -339,3 +407,17 @@ def test_subprocess_envs(labels):
     agent = SB3Regressor(SB3Settings(**{**TINY, "n_envs": 2, "total_timesteps": 4}),
                          ENV_KWARGS)
     assert agent.fit(labels, progress=False)["timesteps"] >= 4
+
+
+def test_td3_bc_trains_and_keeps_its_targets(labels, tmp_path):
+    agent = SB3Regressor(SB3Settings(**{**TINY, "bc_alpha": 2.5}), ENV_KWARGS)
+    summary = agent.fit(labels, progress=False)
+    assert summary["bc_alpha"] == 2.5 and summary["timesteps"] == TINY["total_timesteps"]
+    model = agent.model
+    assert model.bc_feats is not None and len(model.bc_actions) == len(labels)
+    agent.save(tmp_path)
+    loaded = SB3Regressor.load(tmp_path)
+    np.testing.assert_array_equal(loaded.model.bc_feats, model.bc_feats)
+    assert loaded.model.bc_alpha == 2.5
+    assert loaded.fit([], progress=False, reset_num_timesteps=False)["timesteps"] == (
+        TINY["total_timesteps"])
