@@ -25,9 +25,9 @@ from envs.parallel import map_jobs
 from envs.rig import RigSetup
 from envs.squeeze_lift import SqueezeLiftEnv
 
-LABEL_REVISION = 2
+LABEL_REVISION = 3
 """Bumped whenever the trial's or the oracle's logic changes what a label holds (2: outcomes
-that mean what they say, the window search)."""
+that mean what they say, the window search; 3: the deformability and damping probes)."""
 # Env arguments that cannot change a label: the object is given, nothing is drawn.
 _KEY_IGNORES = ("object_family", "render_mode")
 

@@ -159,8 +159,10 @@ class SqueezeLiftEnv(gym.Env):
     | ``reward_failure`` | reward term, see Rewards |
     | ``object`` | the true ``ObjectSpec`` as a dict — for analysis only, never observed |
 
-    ``reset`` returns ``info`` with ``object`` and ``probe``: D's fit (R², points) and the damping
-    fit (``damping_fit_ok``, ``damping_reason``, R², standard error, speeds).
+    ``reset`` returns ``info`` with ``object`` and ``probe``: D's fit (R², points,
+    ``deformability_fit_ok`` with ``deformability_reason``, lifted or not, attempts; a refused
+    fit still observes its best attempt's D, flagged here) and the damping fit
+    (``damping_fit_ok``, ``damping_reason``, R², standard error, speeds).
 
     ## Arguments
     | Parameter | Type | Default | Description |
@@ -173,7 +175,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``success_reward`` | float | 1.0 | paid when the lift holds, in [0, 1000] |
     | ``force_cost`` | float | 0.5 | weight of the force term, in [0, 1000] |
     | ``failure_penalty`` | float | -1.0 | paid on slip, drop, crush or divergence, in [-1000, 0] |
-    | ``probe_forces_n`` | tuple of float | (0.5, 1.0, 1.5, 2.0) | known forces of the deformability probe, N |
+    | ``probe_forces_n`` | tuple of float | (0.5, 0.6, 0.7, 0.8) | the deformability probe's force ladder, N: its shape and length (the forces are scaled to each object's weight and first estimate) |
     | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
     | ``render_mode`` | str or None | None | "rgb_array" or "human" (PyBullet GUI) |
@@ -314,6 +316,9 @@ class SqueezeLiftEnv(gym.Env):
             "deformability_r_squared": probe.r_squared,
             "forces_n": probe.forces_n.tolist(),
             "displacements_m": probe.displacements_m.tolist(),
+            "deformability_fit_ok": probe.fit_ok, "deformability_reason": probe.reason,
+            "deformability_lifted": probe.lifted, "deformability_attempts": probe.attempts,
+            "deformability_curvature": probe.curvature,
             **damping.info(),
         }
         obs_arr = np.asarray(obs, dtype=np.float64)

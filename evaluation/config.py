@@ -20,6 +20,7 @@ import yaml
 from agents.learning_table import TableSettings
 from agents.sb3_settings import SB3Settings
 from envs.oracle import OracleSettings
+from envs.probes import ProbeSettings
 from envs.trial import TrialSettings
 from envs.validation import Bounds, check_range
 
@@ -44,8 +45,8 @@ class EnvConfig:
     """Reward of a slip, drop or crush."""
     observe_friction: bool = False
     """Add the slip probe's friction estimate to the observation."""
-    probe_forces_n: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0)
-    """Known forces of the deformability probe, N."""
+    probe_forces_n: tuple[float, ...] = ProbeSettings().forces_n
+    """The deformability probe's force ladder, N (its shape: scaled to each object)."""
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,6 @@ from envs.damping_probe import (
 from envs.lattice import discretize
 from envs.objects import ObjectSpec
 from envs.physics.stiffness import static_stiffness_n_per_m
-from envs.probes import DampingResult as OldDampingResult
 from tests.analytic_rig import AnalyticRig
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), mass_kg=0.1, spring_stiffness_n_per_m=500.0,
@@ -71,10 +70,10 @@ def test_bad_fit_is_flagged_not_zero():
     assert r.damping_n_s_per_m != 0.0
 
 
-def test_result_is_compatible_with_the_old_one():
-    old = {f.name for f in dataclasses.fields(OldDampingResult)}
+def test_result_keeps_the_fields_of_the_paper_probe_and_reports_its_fit():
     new = [f.name for f in dataclasses.fields(DampingResult)]
-    assert new[: len(old)] == [f.name for f in dataclasses.fields(OldDampingResult)]
+    assert new[:5] == ["damping_n_s_per_m", "r_squared", "rates_m_s", "damped_forces_n",
+                       "displacements_m"]
     (r,) = measure_damping(AnalyticRig(800.0, 0.4), CUBE)
     info = r.info()
     assert info["damping_fit_ok"] is True and "damping_reason" in info

@@ -13,8 +13,6 @@ from envs.physics.base import GRAVITY_M_S2, lift_peak_accel_m_s2
 from envs.probes import (
     ProbeSettings,
     fit_line,
-    fit_through_origin,
-    measure_damping,
     measure_deformability,
     measure_friction,
 )
@@ -52,13 +50,6 @@ def test_deformability_recovers_the_spring(batch):
         assert len(r.forces_n) == len(ProbeSettings().forces_n)
 
 
-def test_damping_recovers_the_damper():
-    (res,) = measure_damping(AnalyticRig(1000.0, damping_n_s_per_m=3.0), SPEC)
-    assert res.damping_n_s_per_m == pytest.approx(3.0, rel=0.02)
-    np.testing.assert_allclose(res.displacements_m, ProbeSettings().damping_displacements_m,
-                               rtol=1e-6)
-
-
 def test_fit_line_slope_intercept_r_squared():
     x = np.array([1.0, 2.0, 3.0, 4.0])
     d, f0, r2 = fit_line(x, 3.0 * x + 0.5)
@@ -66,13 +57,6 @@ def test_fit_line_slope_intercept_r_squared():
     d, f0, r2 = fit_line(x, np.array([1.0, 3.0, 2.0, 4.0]))
     assert d == pytest.approx(0.8) and r2 == pytest.approx(0.64)
     assert math.isinf(fit_line(np.ones(3), np.arange(3.0))[0])
-
-
-def test_fit_through_origin_r_squared():
-    x = np.array([1.0, 2.0, 3.0])
-    assert fit_through_origin(x, 2 * x) == (pytest.approx(2.0), pytest.approx(1.0))
-    slope, r2 = fit_through_origin(x, np.array([2.0, 4.5, 5.5]))
-    assert 0.0 < r2 < 1.0 and slope == pytest.approx((2 + 9 + 16.5) / 14)
 
 
 def test_trial_outcomes():
@@ -144,7 +128,6 @@ def test_coulomb_force_from_mass_equals_from_weight():
         (TrialSettings, {"hold_s": -1.0}, "hold_s"),
         (TrialSettings, {"drop_fraction": 1.5}, "drop_fraction"),
         (ProbeSettings, {"forces_n": (0.01,)}, "forces_n"),
-        (ProbeSettings, {"damping_rates_m_s": (0.01,)}, "damping_rates_m_s"),
         (OracleSettings, {"growth": 1.0}, "growth"),
         (OracleSettings, {"tol": 0.0}, "tol"),
     ],

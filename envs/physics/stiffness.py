@@ -4,14 +4,21 @@ The paper's deformability D (section IV, Fig. 5) is the slope of f = D x: palm f
 reduction of the palm gap. For the particle backend it can be computed exactly, without any
 time stepping, from the spring network linearized about its rest state.
 
-Definition used for evaluation (:func:`static_stiffness_n_per_m` with the defaults):
+**Definition** (:func:`static_stiffness_n_per_m` with the defaults; the probe,
+``envs.probes.measure_deformability``, estimates the same quantity): D is the small-strain
+stiffness, in N/m, of the lattice alone squeezed between two rigid, flat plates normal to x,
+infinite in y and z, that grip without slip the particles they meet first, the lattice in its
+rest pose, with no ground, no gravity and no preload. Precisely:
 
 * the structure is every Kelvin spring of the lattice linearized at rest: spring s between
   particles i and j with unit direction n contributes ``k n n^T`` to the 3x3 blocks
   (i, i), (j, j) and ``-k n n^T`` to (i, j), (j, i); damping plays no part in statics;
 * the **contact sets** are the particles a flat plate normal to x meets first: those of
   ``faces_minus_x`` (``faces_plus_x``) whose x lies within ``_FLAT_TOL`` alpha of the lowest
-  (highest) x of the lattice. For a box these are exactly the two x faces;
+  (highest) x of the lattice. For a box these are exactly the two x faces; for a lattice
+  whose extreme x layer is one particle (the pole of a sphere, a capsule or a pointy mesh)
+  it is that particle alone, and it stays so until the plates have travelled about alpha:
+  D is then the stiffness of the lattice's tips, which is what the palms feel;
 * the two rigid plates close symmetrically: every particle of the -x set moves by +delta/2
   in x, every particle of the +x set by -delta/2, and both sets are **held by stick
   friction**: their y and z displacements are zero (all three DOFs of a contact particle
@@ -19,16 +26,27 @@ Definition used for evaluation (:func:`static_stiffness_n_per_m` with the defaul
   limit (a tangential anchor spring, see ``particles.py``), so a squeeze that does not
   slip reproduces it;
 * D = (force the -x plate exerts along x) / delta, in N/m. By symmetry the +x plate carries
-  the same force.
+  the same force. A rotation of the held lattice about x leaves D unchanged (the plates map
+  onto themselves); where the held particles all lie on one line along x (one particle per
+  plate) that rotation is a zero-energy mode, pinned here by a spring on one DOF it moves:
+  the spring carries no force (a solution with that DOF at rest exists), D is unchanged.
+
+"Small-strain": the springs are linear in the displacement, so D is the tangent at zero
+compression. The real network softens as it is compressed (its diagonal springs turn):
+:func:`secant_stiffness_n_per_m` solves the same plates with the full nonlinear springs;
+at 1 mm of compression the secant is 1-2.5% below D for the lattices of the object
+families (the tangent twice that), which is why the probe keeps its compressions small.
 
 Passing ``normal_contact_stiffness_n_per_m`` (and the tangential one) replaces the rigid
 constraints by the backend's penalty springs between each contact particle and its plate:
-that is the stiffness a simulated squeeze measures, slightly below the rigid-plate D
-because the penalty springs sit in series with the object.
+that is the stiffness a simulated squeeze measures on the palm gap, 2-3% below the
+rigid-plate D because the penalty springs sit in series with the object (the probe reads
+the object's own compression instead, between its x faces).
 
 Gravity and the ground play no part in D; :func:`ground_sag_m` is the same linear statics
 for an object resting on the ground under gravity (the settled state the backend starts
-from).
+from). On the ground the bottom layer is held by the ground's stick friction, which makes
+a squeeze read stiffer than D (up to +50% for heavy boxes): the probe lifts the object.
 """
 
 from __future__ import annotations
@@ -95,6 +113,38 @@ def _check_positive(name: str, value: float | None) -> None:
         raise ValueError(f"{name}={value!r} must be a positive finite stiffness in N/m or None")
 
 
+def _held(lattice: Lattice) -> tuple[np.ndarray, np.ndarray, np.ndarray, sp.csr_matrix]:
+    """The contact sets, the (3N,) fixed-DOF mask of the gripped plates and the pin (a
+    diagonal of one spring on one DOF, else zero) of the zero-energy rotation about x that
+    a held set lying on one line along x leaves free (see the module docstring)."""
+    minus, plus = plate_contact_sets(lattice)
+    held, n_dof = np.concatenate([minus, plus]), 3 * lattice.num_particles
+    fixed = np.zeros(n_dof, dtype=bool)
+    for axis in range(3):
+        fixed[3 * held + axis] = True
+    pin = np.zeros(n_dof)
+    yz = lattice.points[held, 1:]
+    if np.ptp(yz, axis=0).max() <= _FLAT_TOL * lattice.alpha_m:
+        arm = lattice.points[:, 1:] - yz[0]  # the rotation moves p along (-arm_z, arm_y)
+        p = int(np.argmax(np.hypot(arm[:, 0], arm[:, 1])))
+        if not fixed[3 * p]:
+            axis = 1 if abs(arm[p, 1]) >= abs(arm[p, 0]) else 2
+            pin[3 * p + axis] = lattice.spring_stiffness_n_per_m
+    return minus, plus, fixed, sp.diags(pin).tocsr()
+
+
+def _unit_squeeze(lattice: Lattice, k: sp.csr_matrix) -> np.ndarray:
+    """(3N,) linear displacement of the rigid gripping plates closed by a unit gap."""
+    minus, plus, fixed, pin = _held(lattice)
+    u = np.zeros(k.shape[0])
+    u[3 * minus], u[3 * plus] = 0.5, -0.5  # each plate moves inward by 1/2
+    free = ~fixed
+    if free.any():
+        rhs = -(k[free][:, fixed] @ u[fixed])
+        u[free] = _solve((k + pin)[free][:, free], rhs)
+    return u
+
+
 def static_stiffness_n_per_m(
     lattice: Lattice,
     normal_contact_stiffness_n_per_m: float | None = None,
@@ -103,9 +153,10 @@ def static_stiffness_n_per_m(
     """D = plate force / plate gap reduction (N/m) of ``lattice`` squeezed between x plates.
 
     With both contact stiffnesses ``None`` (the default) the plates are rigid and the
-    contact particles stick: the ground-truth D. With values, each contact particle is tied
-    to its plate by a penalty spring of that stiffness along x (normal) and along y and z
-    (tangential, the stick spring): the stiffness the particle backend's squeeze measures.
+    contact particles stick: the ground-truth D (the module docstring defines it). With
+    values, each contact particle is tied to its plate by a penalty spring of that
+    stiffness along x (normal) and along y and z (tangential, the stick spring): the
+    stiffness the particle backend's squeeze measures on the palm gap.
     """
     _check_positive("normal_contact_stiffness_n_per_m", normal_contact_stiffness_n_per_m)
     _check_positive("tangential_contact_stiffness_n_per_m", tangential_contact_stiffness_n_per_m)
@@ -114,31 +165,64 @@ def static_stiffness_n_per_m(
             "give both normal_contact_stiffness_n_per_m and tangential_contact_stiffness_n_per_m"
             " (penalty plates) or neither (rigid plates)"
         )
-    minus, plus = plate_contact_sets(lattice)
     k = assemble_stiffness(lattice)
-    n_dof = k.shape[0]
-    # Unit gap reduction: each plate moves inward by 1/2 (linear statics scale with delta).
-    plate = np.zeros(n_dof)
-    plate[3 * minus] = 0.5
-    plate[3 * plus] = -0.5
+    minus, plus, _, pin = _held(lattice)
     if normal_contact_stiffness_n_per_m is None:
-        fixed = np.zeros(n_dof, dtype=bool)
-        for axis in range(3):
-            fixed[3 * minus + axis] = True
-            fixed[3 * plus + axis] = True
-        free = ~fixed
-        u = plate.copy()
-        if free.any():
-            rhs = -(k[free][:, fixed] @ plate[fixed])
-            u[free] = _solve(k[free][:, free], rhs)
-        reaction = k @ u
-        return float(reaction[3 * minus].sum())
+        return float((k @ _unit_squeeze(lattice, k))[3 * minus].sum())
+    plate = np.zeros(k.shape[0])
+    plate[3 * minus], plate[3 * plus] = 0.5, -0.5
     kp = _penalty_matrix(
-        n_dof, np.concatenate([minus, plus]), 0, normal_contact_stiffness_n_per_m,
+        k.shape[0], np.concatenate([minus, plus]), 0, normal_contact_stiffness_n_per_m,
         tangential_contact_stiffness_n_per_m,
     )
-    u = _solve(k + kp, kp @ plate)
+    u = _solve(k + kp + pin, kp @ plate)
     return float(normal_contact_stiffness_n_per_m * (0.5 - u[3 * minus]).sum())
+
+
+def _spring_forces(lattice: Lattice, pos: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
+    """(3N,) force of the nonlinear springs on every particle at ``pos`` (N, 3), and their
+    tangent stiffness matrix there (``k n n^T + t / L (I - n n^T)`` per spring, t its tension)."""
+    i, j = lattice.springs[:, 0], lattice.springs[:, 1]
+    d = pos[j] - pos[i]
+    length = np.linalg.norm(d, axis=1)
+    n = d / length[:, None]
+    tension = lattice.spring_stiffness_n_per_m * (length - lattice.rest_lengths)
+    force = np.zeros_like(pos)
+    np.add.at(force, i, tension[:, None] * n)
+    np.add.at(force, j, -tension[:, None] * n)
+    nn = n[:, :, None] * n[:, None, :]
+    blocks = lattice.spring_stiffness_n_per_m * nn + (tension / length)[:, None, None] * (
+        np.eye(3) - nn)
+    ax = np.arange(3)
+    rows, cols, vals = [], [], []
+    for a, b, sign in ((i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)):
+        rows.append((3 * a[:, None, None] + ax[None, :, None]).repeat(3, axis=2).ravel())
+        cols.append((3 * b[:, None, None] + ax[None, None, :]).repeat(3, axis=1).ravel())
+        vals.append(sign * blocks.ravel())
+    size = 3 * lattice.num_particles
+    tangent = sp.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size)
+    ).tocsr()
+    return force.ravel(), tangent
+
+
+def secant_stiffness_n_per_m(lattice: Lattice, delta_m: float, max_iterations: int = 40) -> float:
+    """Plate force / ``delta_m`` of the same rigid gripping plates closed by ``delta_m``, with
+    the full nonlinear springs (Newton from the linear solution): D's secant at a finite
+    compression, D itself as ``delta_m`` goes to 0. Raises ``ValueError`` without convergence."""
+    check = float(delta_m)
+    if not (np.isfinite(check) and 0 < check < lattice.alpha_m):
+        raise ValueError(f"delta_m={delta_m!r} must lie in (0, alpha_m={lattice.alpha_m:g})")
+    minus, _, fixed, pin = _held(lattice)
+    u = check * _unit_squeeze(lattice, assemble_stiffness(lattice))
+    free = ~fixed
+    tol = _FLAT_TOL * lattice.spring_stiffness_n_per_m * check
+    for _ in range(max_iterations):
+        force, tangent = _spring_forces(lattice, lattice.points + u.reshape(-1, 3))
+        if not free.any() or np.abs(force[free]).max() <= tol:
+            return float(-force[3 * minus].sum() / check)
+        u[free] += _solve((tangent + pin)[free][:, free], force[free])
+    raise ValueError(f"the nonlinear squeeze by delta_m={check:g} did not converge")
 
 
 def _solve(matrix: sp.spmatrix, rhs: np.ndarray) -> np.ndarray:
