@@ -72,13 +72,19 @@ def assemble_stiffness(lattice: Lattice) -> sp.csr_matrix:
     d = lattice.points[j] - lattice.points[i]
     n = d / np.linalg.norm(d, axis=1, keepdims=True)
     blocks = lattice.spring_stiffness_n_per_m * n[:, :, None] * n[:, None, :]  # (S, 3, 3)
+    return _assemble(i, j, blocks, lattice.num_particles)
+
+
+def _assemble(i: np.ndarray, j: np.ndarray, blocks: np.ndarray, n_particles: int) -> sp.csr_matrix:
+    """The (3N, 3N) matrix of springs (i, j) with (S, 3, 3) blocks: +B on the ii and jj
+    blocks, -B on ij and ji."""
     ax = np.arange(3)
     rows, cols, vals = [], [], []
     for a, b, sign in ((i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)):
         rows.append((3 * a[:, None, None] + ax[None, :, None]).repeat(3, axis=2).ravel())
         cols.append((3 * b[:, None, None] + ax[None, None, :]).repeat(3, axis=1).ravel())
         vals.append(sign * blocks.ravel())
-    size = 3 * lattice.num_particles
+    size = 3 * n_particles
     return sp.coo_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size)
     ).tocsr()
@@ -193,17 +199,7 @@ def _spring_forces(lattice: Lattice, pos: np.ndarray) -> tuple[np.ndarray, sp.cs
     nn = n[:, :, None] * n[:, None, :]
     blocks = lattice.spring_stiffness_n_per_m * nn + (tension / length)[:, None, None] * (
         np.eye(3) - nn)
-    ax = np.arange(3)
-    rows, cols, vals = [], [], []
-    for a, b, sign in ((i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)):
-        rows.append((3 * a[:, None, None] + ax[None, :, None]).repeat(3, axis=2).ravel())
-        cols.append((3 * b[:, None, None] + ax[None, None, :]).repeat(3, axis=1).ravel())
-        vals.append(sign * blocks.ravel())
-    size = 3 * lattice.num_particles
-    tangent = sp.coo_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size)
-    ).tocsr()
-    return force.ravel(), tangent
+    return force.ravel(), _assemble(i, j, blocks, lattice.num_particles)
 
 
 def secant_stiffness_n_per_m(lattice: Lattice, delta_m: float, max_iterations: int = 40) -> float:
