@@ -1,4 +1,4 @@
-# The full experiment (about 40 minutes on 2 cores): the numbers in the README.
+# The full experiment (about 20 minutes on 2 cores): the numbers in the README.
 seed: 0
 n_train_objects: 200
 env:
