@@ -10,7 +10,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from envs.validation import Bounds, check_bool, check_choice, check_range, validate_fields
+from envs.validation import Bounds, check_bool, check_choice, check_sequence, validate_fields
 
 ALGORITHMS = ("td3", "sac", "ppo")
 PREFILL_MODES = ("trials", "labels", "none")
@@ -96,19 +96,11 @@ class SB3Settings:
         for name in ("warm_start", "log_features"):
             check_bool(f"SB3Settings.{name}", getattr(self, name))
         validate_fields(self, _SETTINGS_BOUNDS)
-        arch = self.net_arch
-        if not isinstance(arch, (tuple, list)) or not arch:
-            raise ValueError(f"SB3Settings.net_arch={arch!r} must be a non-empty tuple of layer"
-                             " widths")
-        for width in arch:
-            check_range("SB3Settings.net_arch", width, _LAYER_WIDTH)
+        arch = check_sequence("SB3Settings.net_arch", self.net_arch, _LAYER_WIDTH,
+                              "layer widths")
         object.__setattr__(self, "net_arch", tuple(int(w) for w in arch))
-        factors = self.prefill_force_factors
-        if not isinstance(factors, (tuple, list)) or not factors:
-            raise ValueError(f"SB3Settings.prefill_force_factors={factors!r} must be a"
-                             " non-empty tuple of multiples of F*")
-        for f in factors:
-            check_range("SB3Settings.prefill_force_factors", f, _FORCE_FACTOR)
+        factors = check_sequence("SB3Settings.prefill_force_factors", self.prefill_force_factors,
+                                 _FORCE_FACTOR, "multiples of F*")
         object.__setattr__(self, "prefill_force_factors", tuple(float(f) for f in factors))
 
     def to_dict(self) -> dict[str, Any]:

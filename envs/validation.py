@@ -60,6 +60,16 @@ def check_range(name: str, value: Any, bounds: Bounds | tuple) -> None:
                          + (f" (must be {kind})" if not is_number(value) or b.integer else ""))
 
 
+def check_sequence(name: str, value: Any, bounds: Bounds | tuple, what: str) -> tuple:
+    """A non-empty list or tuple of numbers each within ``bounds``, returned as a tuple;
+    ``what`` names the entries in the message (e.g. "layer widths")."""
+    if not isinstance(value, (tuple, list)) or not value:
+        raise ValueError(f"{name}={value!r} must be a non-empty tuple of {what}")
+    for v in value:
+        check_range(name, v, bounds)
+    return tuple(value)
+
+
 def check_choice(name: str, value: Any, allowed: Collection[Any]) -> None:
     """Raise ``ValueError`` unless ``value`` is one of ``allowed``."""
     if value not in allowed:
