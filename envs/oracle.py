@@ -23,7 +23,7 @@ bracket.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -79,15 +79,6 @@ class OracleResult:
     """The window's upper end: the lowest crush found (inf: none up to the scan's end)."""
     infeasible_reason: str | None = None
     """Why no window exists (None when feasible)."""
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["trials"] = [asdict(t) for t in self.trials]
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> OracleResult:
-        return cls(**{**d, "trials": [GraspOutcome(**t) for t in d["trials"]]})
 
 
 def coulomb_force_n(

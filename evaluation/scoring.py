@@ -77,7 +77,7 @@ def score(outcomes: Sequence[GraspOutcome], oracle_n: Sequence[float],
         "slip_rate": sum(o.slipped for o in outcomes) / n if n else 0.0,
         "drop_rate": sum(o.dropped for o in outcomes) / n if n else 0.0,
         "crush_rate": sum(o.crushed for o in outcomes) / n if n else 0.0,
-        "diverged_rate": sum(o.outcome == "diverged" for o in outcomes) / n if n else 0.0,
+        "diverged_rate": sum(o.diverged for o in outcomes) / n if n else 0.0,
         "decision_time_s": float(np.median(decision_time_s)) if len(decision_time_s) else 0.0,
     }
 
