@@ -26,7 +26,6 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
-from envs.catalogue import ObjectCatalogue
 from envs.objects import ObjectFamily, ObjectSpec
 from envs.oracle import MIN_FRICTION, coulomb_force_n, palm_travel_m
 from envs.rig import SimulationDiverged
@@ -118,16 +117,6 @@ class ActionMap:
 
     def to_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)
-
-
-def family_friction(object_family: Any) -> float:
-    """The friction a learner may assume: the family's documented one, or for a list of
-    specs their median friction."""
-    if isinstance(object_family, (ObjectFamily, ObjectCatalogue)):
-        return object_family.documented_friction
-    if isinstance(object_family, (str, os.PathLike)):
-        return ObjectFamily.load(object_family).documented_friction
-    return float(np.median([spec.friction for spec in object_family]))
 
 
 class ResidualAction(gym.Wrapper):

@@ -55,12 +55,12 @@ from agents.sb3_envs import (
     TrialsProgressBar,
     env_kwargs_from_json,
     env_kwargs_to_json,
-    family_friction,
     log_features,
     make_vec_env,
 )
 from agents.sb3_settings import ALGORITHMS, PREFILL_MODES, SB3Settings
 from agents.sb3_warm_start import TD3BC, build_model, warm_start
+from envs.catalogue import family_friction
 from envs.files import atomic_write_bytes, atomic_write_json
 from envs.oracle_labels import OracleLabel
 from envs.squeeze_lift import SqueezeLiftEnv

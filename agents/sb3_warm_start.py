@@ -314,7 +314,7 @@ def prefill_transitions(labels: list[OracleLabel], feats: np.ndarray, settings: 
                 steady = [r.steady_force_n for r in results]
             obs_rows.append(np.repeat(feat[None], len(forces), axis=0))
             actions.append(acts)
-            rewards.append(np.array([grasp_reward(o, f, weights)[0]
+            rewards.append(np.array([grasp_reward(o, f, weights, lab.observation)[0]
                                      for o, f in zip(outcomes, steady, strict=True)]))
     finally:
         if backend is not None:

@@ -9,8 +9,11 @@ and the [min, max] spread.
     .venv/bin/python benchmarks/bench_sb3_algorithms.py [--seeds 3] [--timesteps 300]
         [--variants td3_residual,td3_absolute,...] [--out /tmp/bench_sb3.json]
 
-Variants: ``<algo>_<mode>[_ws]`` with algo td3/sac/ppo, mode residual/absolute, ``_ws`` =
-warm start alone (no RL trial).
+Variants: ``<algo>_<mode>[_ws][+field=value...]`` with algo td3/sac/ppo, mode
+residual/absolute, ``_ws`` = warm start alone (no RL trial), and ``+field=value`` extra
+SB3Settings fields of that variant only (e.g. ``td3_residual+bc_alpha=2.5``). ``--reward v1``
+trains on SqueezeLift-v1's reward (the force cost relative to the object's Coulomb force,
+``force_cost`` 1); ``v0`` on v0's with ``--force-cost``.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.sb3_regressor import SB3Regressor, SB3Settings  # noqa: E402
+from envs import V1_KWARGS  # noqa: E402
 from envs.objects import ObjectFamily  # noqa: E402
 from envs.oracle import OracleSettings  # noqa: E402
 from envs.oracle_labels import feasible, label_objects  # noqa: E402
@@ -50,6 +54,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="an extra SB3Settings field for every variant (YAML-free: int,"
                         " float or str)")
+    p.add_argument("--reward", choices=("v0", "v1"), default="v1")
+    p.add_argument("--force-cost", type=float, default=None,
+                   help="the env's force_cost (default: the reward version's: v0 0.5, v1 1.0)")
     p.add_argument("--cache-dir", default="runs/oracle_cache")
     p.add_argument("--out", type=Path, default=None, help="write the results as JSON")
     return p.parse_args(argv)
@@ -66,10 +73,23 @@ def _value(text: str) -> object:
 
 def variant_settings(name: str, seed: int, timesteps: int, n_envs: int,
                      extra: dict[str, object]) -> SB3Settings:
-    algo, mode, *rest = name.split("_")
+    base, *fields = name.split("+")
+    algo, mode, *rest = base.split("_")
     steps = 0 if rest == ["ws"] else timesteps
+    own = {k: _value(v) for k, v in (f.split("=", 1) for f in fields)}
     return SB3Settings(**{"algorithm": algo, "action_mode": mode, "total_timesteps": steps,
-                          "n_envs": n_envs, "seed": seed, **extra})
+                          "n_envs": n_envs, "seed": seed, **extra, **own})
+
+
+def env_kwargs(reward: str, force_cost: float | None) -> dict[str, object]:
+    """The training envs' kwargs: v0's or v1's reward (``envs.V1_KWARGS``)."""
+    if reward == "v1":
+        kwargs = {**ENV_KWARGS, **V1_KWARGS}
+    else:
+        kwargs = {**ENV_KWARGS, "force_reference": "max_force", "force_cost": 0.5}
+    if force_cost is not None:
+        kwargs["force_cost"] = force_cost
+    return kwargs
 
 
 def score(commands: np.ndarray, labels: list, rig: RigSetup) -> dict[str, float]:
@@ -97,18 +117,20 @@ def main(argv: list[str] | None = None) -> int:
     rig = RigSetup("particles")
     obs = np.stack([lab.observation for lab in test])
     rows: dict[str, list[dict[str, float]]] = {}
+    train_env = env_kwargs(args.reward, args.force_cost)
     for name in args.variants.split(","):
         for seed in range(args.seeds):
             t0 = time.perf_counter()
             agent = SB3Regressor(variant_settings(name, seed, args.timesteps, args.n_envs,
-                                                  extra), ENV_KWARGS)
+                                                  extra), train_env)
             agent.fit(train, progress=False)
             row = score(agent.predict_batch(obs), test, rig)
             row["wall_s"] = time.perf_counter() - t0
             rows.setdefault(name, []).append(row)
             print(name, seed, {k: round(v, 3) for k, v in row.items()}, flush=True)
     print(f"\n{len(train)} train / {len(test)} test labels, {args.seeds} seeds,"
-          f" {args.timesteps} RL trials; median over seeds [min, max]\n")
+          f" {args.timesteps} RL trials, reward {args.reward} (force_cost"
+          f" {train_env['force_cost']}); median over seeds [min, max]\n")
     print("| variant | success | median excess | p90 excess | wall s |")
     print("|---|---|---|---|---|")
     for name, runs in rows.items():

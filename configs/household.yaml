@@ -11,7 +11,8 @@ env:
   max_force_n: 20.0
   sensor_noise: 0.02         # 2% on weight, forces, D, extents and friction
   observe_friction: true
-  force_cost: 5.0          # SB3 trades force against failures through this weight
+  force_reference: coulomb # SqueezeLift-v1's reward: force cost relative to the object's Coulomb force
+  force_cost: 1.0          # optimum ~5% over F* for an agent that knows F* to +-2% (envs/squeeze_lift.py)
 oracle:
   batch_size: 1
   settings: {start_fraction: 0.6, growth: 1.3, max_force_n: 60.0, tol: 0.02}

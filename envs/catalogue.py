@@ -15,7 +15,8 @@ a fixed order, so the same seed gives the same objects.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -108,3 +109,14 @@ class ObjectCatalogue:
             items.append(CatalogueItem(family, float(weight), tuple(str(s) for s in cited)))
         return cls(str(data["name"]), tuple(items), float(data["nominal_friction"]),
                    {str(k): str(v) for k, v in sources.items()})
+
+
+def family_friction(object_family: str | os.PathLike | ObjectFamily | ObjectCatalogue
+                    | Sequence[ObjectSpec]) -> float:
+    """The friction a learner may assume: the family's documented one, or for a list of
+    specs their median friction."""
+    if isinstance(object_family, (ObjectFamily, ObjectCatalogue)):
+        return object_family.documented_friction
+    if isinstance(object_family, (str, os.PathLike)):
+        return ObjectFamily.load(object_family).documented_friction
+    return float(np.median([spec.friction for spec in object_family]))

@@ -1,18 +1,28 @@
-"""Shake robustness and damage after a grasp (DefGraspSim's shake test, vertical).
+"""Shake robustness and damage after a grasp (DefGraspSim's shake test, vertical then
+horizontal).
 
-After a trial's hold, the palms move up and down in minimum-jerk strokes of rising peak
-acceleration a_1 < a_2 < ... (each stroke of duration T and height d = a T² / (10/√3)): at
-the start of an up stroke and the end of a down stroke the object's load is m (g + a). The
-acceleration *held* is the largest a of a full cycle after which the object still followed
-the palms within the trial's slip tolerance; 0 when it was not held to begin with. It shows
-what a margin over F* buys.
+**Vertical.** After a trial's hold, the palms move up and down in minimum-jerk strokes of
+rising peak acceleration a_1 < a_2 < ... (each stroke of duration T and height
+d = a T² / (10/√3)): at the start of an up stroke and the end of a down stroke the object's
+load is m (g + a). The acceleration *held* is the largest a of a full cycle after which the
+object still followed the palms within the trial's slip tolerance; 0 when it was not held to
+begin with.
+
+**Horizontal.** The same grasp is made again (the backends are deterministic, so it is the
+same grasp) and shaken along the palm faces (y) on the same ladder: one sine period
+a sin(π t / T) of duration 2T per level, then T at rest. Neither backend's palms move along
+y, so the shake is imposed in the rig's frame as the inertial force -m a(t) on the object
+(``CarryBackend.set_inertial_load``, the carry of SoftGrasp/GripForce-v0), piecewise
+constant over ``lateral_chunk_s``. Friction must then carry m·sqrt(g² + a²). A level is held
+when, after its rest, the object has moved along y by no more than the slip tolerance (a
+permanent slide, not the elastic sway) and still follows the palms vertically.
+
+Both show what a margin over F* buys. A backend without ``set_inertial_load`` gets no
+horizontal test (NaN).
 
 The damage proxy of the same grasp: its peak squeeze strain while held (the trial's
 ``held_strain``) and the elastic energy stored in the lattice springs at the end of the hold,
 sum of k (|x_i - x_j| - l_0)² / 2 (J).
-
-Horizontal shaking needs palms that move sideways, which neither backend's protocol has;
-it is not measured.
 """
 
 from __future__ import annotations
@@ -24,10 +34,15 @@ import numpy as np
 
 from envs.lattice import discretize
 from envs.objects import ObjectSpec
-from envs.physics.base import GraspBackend, SimulationDiverged, lift_peak_accel_m_s2
+from envs.physics.base import (
+    CarryBackend,
+    GraspBackend,
+    SimulationDiverged,
+    lift_peak_accel_m_s2,
+)
 from envs.physics.stiffness import spring_energy_j
 from envs.trial import GraspOutcome, TrialSettings, grasp_trial
-from envs.validation import POSITIVE, Bounds, validate_fields
+from envs.validation import POSITIVE, Bounds, check_bool, validate_fields
 
 
 @dataclass(frozen=True)
@@ -40,11 +55,21 @@ class ShakeSettings:
     max_accel_m_s2: float = 60.0
     """The ladder stops here (about 6 g): a grasp that holds it holds everything tested."""
     stroke_s: float = 0.1
-    """Duration T of each up and each down stroke."""
+    """Duration T of each up and each down stroke, and of each half sine sideways."""
+    lateral: bool = True
+    """Also shake horizontally (a second, identical grasp; where the backend carries)."""
+    lateral_chunk_s: float = 0.01
+    """The sideways acceleration is held constant over chunks of this length (T/10: the
+    sine's peak is reached within 1.3%)."""
 
     def __post_init__(self) -> None:
         validate_fields(self, {"start_accel_m_s2": POSITIVE, "max_accel_m_s2": POSITIVE,
-                               "growth": Bounds(1.0, 10.0, False, True), "stroke_s": POSITIVE})
+                               "growth": Bounds(1.0, 10.0, False, True), "stroke_s": POSITIVE,
+                               "lateral_chunk_s": POSITIVE})
+        check_bool("ShakeSettings.lateral", self.lateral)
+        if self.lateral_chunk_s > self.stroke_s:
+            raise ValueError(f"ShakeSettings.lateral_chunk_s={self.lateral_chunk_s!r} must be"
+                             f" at most stroke_s={self.stroke_s!r}")
 
     def ladder_m_s2(self) -> np.ndarray:
         n = int(math.floor(math.log(self.max_accel_m_s2 / self.start_accel_m_s2)
@@ -61,6 +86,8 @@ class ShakeResult:
     cycle already lost it)."""
     strain_energy_j: float
     """Elastic energy in the lattice springs at the end of the hold, J (NaN: unknown)."""
+    lateral_accel_held_m_s2: float = math.nan
+    """Largest peak horizontal acceleration held (0: not held; NaN: not tested)."""
 
 
 def _trail_m(backend: GraspBackend) -> np.ndarray:
@@ -68,23 +95,13 @@ def _trail_m(backend: GraspBackend) -> np.ndarray:
     return s.lift_z_m - s.lowest_z_m
 
 
-def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | np.ndarray,
-                      control_mode: str = "force", trial: TrialSettings | None = None,
-                      settings: ShakeSettings | None = None
-                      ) -> tuple[list[GraspOutcome], list[ShakeResult]]:
-    """A grasp trial per copy, then the shake ladder on the copies it left held."""
-    trial = trial or TrialSettings()
-    cfg = settings or ShakeSettings()
-    outcomes = grasp_trial(backend, spec, command, control_mode, trial)
-    b = backend.batch_size
-    if all(o.diverged for o in outcomes):
-        return outcomes, [ShakeResult(0.0, math.nan)] * b
-    lattice = discretize(spec)
-    pts = backend.positions_m()
-    energy = spring_energy_j(lattice, pts) if pts.shape[1] == len(lattice.points) else (
-        np.full(b, math.nan))
-    held = np.array([o.success for o in outcomes])
-    best = np.zeros(b)
+def _mean_y_m(backend: GraspBackend) -> np.ndarray:
+    return backend.positions_m()[:, :, 1].mean(axis=1)
+
+
+def _vertical_ladder(backend: GraspBackend, held: np.ndarray, trial: TrialSettings,
+                     cfg: ShakeSettings) -> np.ndarray:
+    best = np.zeros(backend.batch_size)
     ref = _trail_m(backend)
     base_z = backend.sensors().lift_z_m
     try:
@@ -99,5 +116,56 @@ def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | 
             best = np.where(held, accel, best)
     except SimulationDiverged:
         pass  # a diverged stroke ends the ladder: each copy keeps the level it last held
-    return outcomes, [ShakeResult(float(a), float(e)) for a, e in zip(best, energy,
-                                                                        strict=True)]
+    return best
+
+
+def _lateral_ladder(backend: CarryBackend, held: np.ndarray, trial: TrialSettings,
+                    cfg: ShakeSettings) -> np.ndarray:
+    best = np.zeros(backend.batch_size)
+    ref, y0 = _trail_m(backend), _mean_y_m(backend)
+    chunks = max(1, round(2.0 * cfg.stroke_s / cfg.lateral_chunk_s))
+    phase = np.pi * (np.arange(chunks) + 0.5) / chunks  # chunk midpoints of one period
+    try:
+        for accel in cfg.ladder_m_s2():
+            if not held.any():
+                break
+            for a in accel * np.sin(2.0 * phase):
+                backend.set_inertial_load(float(a), 1.0)
+                backend.advance(2.0 * cfg.stroke_s / chunks)
+            backend.set_inertial_load(0.0, 1.0)
+            backend.advance(cfg.stroke_s)
+            held &= np.abs(_mean_y_m(backend) - y0) <= trial.slip_tolerance_m
+            held &= _trail_m(backend) - ref <= trial.slip_tolerance_m
+            best = np.where(held, accel, best)
+    except SimulationDiverged:
+        pass
+    finally:
+        backend.set_inertial_load(0.0, 1.0)
+    return best
+
+
+def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | np.ndarray,
+                      control_mode: str = "force", trial: TrialSettings | None = None,
+                      settings: ShakeSettings | None = None
+                      ) -> tuple[list[GraspOutcome], list[ShakeResult]]:
+    """A grasp trial per copy, then the vertical shake ladder on the copies it left held;
+    then the same grasp again and the horizontal ladder (module docstring)."""
+    trial = trial or TrialSettings()
+    cfg = settings or ShakeSettings()
+    outcomes = grasp_trial(backend, spec, command, control_mode, trial)
+    b = backend.batch_size
+    if all(o.diverged for o in outcomes):
+        return outcomes, [ShakeResult(0.0, math.nan, 0.0)] * b
+    lattice = discretize(spec)
+    pts = backend.positions_m()
+    energy = spring_energy_j(lattice, pts) if pts.shape[1] == len(lattice.points) else (
+        np.full(b, math.nan))
+    held = np.array([o.success for o in outcomes])
+    vertical = _vertical_ladder(backend, held.copy(), trial, cfg)
+    lateral = np.full(b, math.nan)
+    if cfg.lateral and isinstance(backend, CarryBackend):
+        again = grasp_trial(backend, spec, command, control_mode, trial, lattice)
+        lateral = _lateral_ladder(backend, held & np.array([o.success for o in again]),
+                                  trial, cfg)
+    return outcomes, [ShakeResult(float(a), float(e), float(h))
+                      for a, e, h in zip(vertical, energy, lateral, strict=True)]

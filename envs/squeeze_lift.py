@@ -1,4 +1,5 @@
-"""SoftGrasp/SqueezeLift-v0: squeeze a soft object between two flat palms and lift it."""
+"""SoftGrasp/SqueezeLift-v0 and -v1: squeeze a soft object between two flat palms and lift it
+(v1 prices the force relative to the object's own Coulomb force, see the Rewards table)."""
 
 from __future__ import annotations
 
@@ -11,9 +12,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.catalogue import ObjectCatalogue
+from envs.catalogue import ObjectCatalogue, family_friction
 from envs.damping_probe import measure_damping
 from envs.objects import ObjectFamily, ObjectSpec
+from envs.oracle import MIN_FRICTION, coulomb_force_n
 from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
 from envs.probes import ProbeSettings, measure_deformability, measure_friction
 from envs.rig import DEFAULT_BACKEND, RigSetup
@@ -47,19 +49,50 @@ def command_to_action(command: Any, command_max: float) -> Any:
     return 2.0 * command / command_max - 1.0
 
 
+FORCE_REFERENCES = ("max_force", "coulomb")
+"""What the force cost divides the steady force by: v0's ``max_force_n``, or v1's Coulomb
+force of the object itself, so a percent of excess costs the same on every object."""
+
+
 @dataclass(frozen=True)
 class RewardWeights:
-    """The reward's weights (see the Rewards table of :class:`SqueezeLiftEnv`)."""
+    """The reward's weights and its force reference (see the Rewards table of
+    :class:`SqueezeLiftEnv`)."""
 
     success_reward: float = 1.0
     force_cost: float = 0.5
     failure_penalty: float = -1.0
     max_force_n: float = 10.0
-    """The force cost is the steady force as a fraction of this."""
+    """v0: the force cost is the steady force as a fraction of this."""
+    force_reference: str = "max_force"
+    """"max_force" (v0) or "coulomb" (v1): the force cost's denominator."""
+    told_friction: float = 1.0
+    """v1: the friction the robot is told (the family's documented one)."""
+    lift_accel_m_s2: float = 0.0
+    """v1: the lift's peak acceleration, in the Coulomb force's load W(1 + a/g)."""
+    friction_index: int | None = None
+    """v1: the observation entry of the probed friction (it replaces ``told_friction``)."""
 
     def __post_init__(self) -> None:
         for name, bounds in REWARD_WEIGHT_RANGES.items():
             check_range(name, getattr(self, name), bounds)
+        if self.force_reference not in FORCE_REFERENCES:
+            raise ValueError(f"force_reference={self.force_reference!r} is unknown; allowed:"
+                             f" {FORCE_REFERENCES}")
+
+    def reference_n(self, observation: Any = None) -> float:
+        """F_ref of the Rewards table: ``max_force_n`` (v0), or (v1) the rigid two-palm
+        Coulomb force W(1 + a/g) / (2 mu) of the observed weight W (entry 0) and the told
+        or probed friction mu."""
+        if self.force_reference == "max_force":
+            return self.max_force_n
+        if observation is None:
+            raise ValueError("force_reference='coulomb' needs the observation (its weight)")
+        obs = np.asarray(observation, dtype=np.float64)
+        mu = self.told_friction if self.friction_index is None else obs[self.friction_index]
+        weight = max(float(obs[0]), 0.0)
+        return max(coulomb_force_n(max(float(mu), MIN_FRICTION), weight_n=weight,
+                                   accel_m_s2=self.lift_accel_m_s2), _MIN_REFERENCE_N)
 
 
 REWARD_WEIGHT_RANGES = {
@@ -67,19 +100,24 @@ REWARD_WEIGHT_RANGES = {
     "force_cost": Bounds(0.0, 1e3),
     "failure_penalty": Bounds(-1e3, 0.0),
     "max_force_n": Bounds(0.0, 1e4, low_inclusive=False),
+    "told_friction": Bounds(0.0, 10.0, low_inclusive=False),
+    "lift_accel_m_s2": Bounds(0.0, 1e3),
 }
 """A success pays, a force costs and a failure penalizes: signs the reward relies on."""
 RESET_OPTIONS = ("object",)
+_MIN_REFERENCE_N = 1e-6
+"""A Coulomb reference below this (a zero weight reading) is read as this."""
 
 
-def grasp_reward(outcome: str, steady_force_n: float,
-                 weights: RewardWeights) -> tuple[float, dict[str, float]]:
-    """The reward of one grasp and its terms (``reward_*``, which sum to it)."""
+def grasp_reward(outcome: str, steady_force_n: float, weights: RewardWeights,
+                 observation: Any = None) -> tuple[float, dict[str, float]]:
+    """The reward of one grasp and its terms (``reward_*``, which sum to it); v1 needs the
+    grasp's observation (its force reference is the object's Coulomb force)."""
     success = outcome == "success"
+    ref = weights.reference_n(observation) if success else 1.0
     terms = {
         "reward_success": weights.success_reward if success else 0.0,
-        "reward_force": -weights.force_cost * steady_force_n / weights.max_force_n if success
-        else 0.0,
+        "reward_force": -weights.force_cost * steady_force_n / ref if success else 0.0,
         "reward_failure": 0.0 if success else weights.failure_penalty,
     }
     return float(sum(terms.values())), terms
@@ -124,10 +162,21 @@ class SqueezeLiftEnv(gym.Env):
     | Term | When | Value |
     |------|------|-------|
     | ``reward_success`` | the lift holds | ``success_reward`` (default 1.0) |
-    | ``reward_force`` | the lift holds | −``force_cost`` · steady force / ``max_force_n`` (default cost 0.5) |
+    | ``reward_force`` | the lift holds | −``force_cost`` · steady force / F_ref (default cost 0.5; v1: 1.0) |
     | ``reward_failure`` | slipped, dropped, crushed or diverged | ``failure_penalty`` (default −1.0) |
 
-    The terms are in ``info`` and sum to the reward.
+    The terms are in ``info`` and sum to the reward. F_ref (``info["force_reference_n"]``)
+    is ``max_force_n`` in v0 (``force_reference="max_force"``). In v1
+    (``force_reference="coulomb"``) it is the object's own rigid Coulomb force
+    W(1 + a/g) / (2 mu) from the observed weight W, the family's documented friction mu (the
+    probed one with ``observe_friction``) and the lift's peak acceleration a.
+
+    Why v1: in v0 a percent of excess costs in proportion to the object's weight, so with
+    ``force_cost`` 5 a success above 4 N paid less than a failure, and heavy objects were
+    better dropped. In v1 one percent of excess costs ``force_cost``/100 on every object.
+    For an agent that knows F* to ±2% (Gaussian), the expected reward
+    (1 − c(1 + m))(1 − P) − P with P = Φ(−m/0.02), c = 1, is largest at a margin
+    m ≈ 4.8% over F* (0.8% failures): the optimum the issue asks for, a few percent above F*.
 
     ## Starting State
     An object drawn from ``object_family`` with ``self.np_random`` (or ``options["object"]``),
@@ -158,6 +207,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``reward_success`` | reward term, see Rewards |
     | ``reward_force`` | reward term, see Rewards |
     | ``reward_failure`` | reward term, see Rewards |
+    | ``force_reference_n`` | F_ref of the force term, N (see Rewards) |
     | ``object`` | the true ``ObjectSpec`` as a dict — for analysis only, never observed |
 
     ``reset`` returns ``info`` with ``object`` and ``probe``: D's fit (R², points,
@@ -174,8 +224,9 @@ class SqueezeLiftEnv(gym.Env):
     | ``max_force_n`` | float | 10.0 | force at action +1, N |
     | ``max_travel_m`` | float | 0.006 | palm travel at action +1 (displacement mode), m |
     | ``success_reward`` | float | 1.0 | paid when the lift holds, in [0, 1000] |
-    | ``force_cost`` | float | 0.5 | weight of the force term, in [0, 1000] |
+    | ``force_cost`` | float | 0.5 | weight of the force term, in [0, 1000] (v1 registers 1.0) |
     | ``failure_penalty`` | float | -1.0 | paid on slip, drop, crush or divergence, in [-1000, 0] |
+    | ``force_reference`` | str | "max_force" | the force term's F_ref: "max_force" (v0) or "coulomb" (v1) |
     | ``probe_forces_n`` | tuple of float | (0.5, 0.6, 0.7, 0.8) | the deformability probe's force ladder, N: its shape and length (the forces are scaled to each object's weight and first estimate) |
     | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
@@ -192,6 +243,9 @@ class SqueezeLiftEnv(gym.Env):
       (it was counted as "crushed"), and "crushed" needs the strain limit exceeded while
       the object is held (a drop that let the palms close on it was "crushed"); info gains
       ``held_strain`` and always carries ``error``.
+    * v1: the force cost is relative to the object's Coulomb force
+      (``force_reference="coulomb"``, ``force_cost`` 1.0); observation, action and episode
+      unchanged; info gains ``force_reference_n``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
@@ -206,6 +260,7 @@ class SqueezeLiftEnv(gym.Env):
         success_reward: float = 1.0,
         force_cost: float = 0.5,
         failure_penalty: float = -1.0,
+        force_reference: str = "max_force",
         probe_forces_n: Sequence[float] = ProbeSettings().forces_n,
         sensor_noise: float = 0.0,
         observe_friction: bool = False,
@@ -239,6 +294,7 @@ class SqueezeLiftEnv(gym.Env):
         self.success_reward = float(success_reward)
         self.force_cost = float(force_cost)
         self.failure_penalty = float(failure_penalty)
+        self.force_reference = str(force_reference)
         self.probe_forces_n = tuple(float(f) for f in probe_forces_n)
         self.sensor_noise = float(sensor_noise)
         self.observe_friction = bool(observe_friction)
@@ -248,8 +304,6 @@ class SqueezeLiftEnv(gym.Env):
         self._probe = ProbeSettings(forces_n=self.probe_forces_n)
         self.rig_setup = RigSetup(self.backend, self.backend_kwargs, self.trial_settings,
                                   self._probe)
-        self.reward_weights = RewardWeights(self.success_reward, self.force_cost,
-                                            self.failure_penalty, self.max_force_n)
         self._sampler = _make_sampler(object_family)
         p = len(self.probe_forces_n)
         self.observation_names: tuple[str, ...] = (
@@ -261,6 +315,12 @@ class SqueezeLiftEnv(gym.Env):
                 *[_WEIGHT_MAX_N] * p, _DISPLACEMENT_MAX_M]
         if self.observe_friction:
             high.append(_FRICTION_MAX)
+        coulomb = self.force_reference == "coulomb"
+        self.reward_weights = RewardWeights(
+            self.success_reward, self.force_cost, self.failure_penalty, self.max_force_n,
+            self.force_reference, family_friction(object_family) if coulomb else 1.0,
+            self.trial_settings.lift_peak_accel_m_s2(),
+            self.observation_names.index("friction") if self.observe_friction else None)
         self.observation_space = spaces.Box(0.0, np.array(high, dtype=np.float32),
                                             dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
@@ -349,8 +409,9 @@ class SqueezeLiftEnv(gym.Env):
         info: dict[str, Any] = {
             "palm_travel_m": res.palm_travel_m, "lift_height_m": res.lift_height_m,
             "max_strain": res.max_strain, "held_strain": res.held_strain, "error": res.error}
-        reward, terms = grasp_reward(outcome, steady, self.reward_weights)
+        reward, terms = grasp_reward(outcome, steady, self.reward_weights, self._obs)
         info.update(outcome=outcome, command=command, steady_force_n=steady,
+                    force_reference_n=self.reward_weights.reference_n(self._obs),
                     object=self._spec.to_dict(), **terms)
         self._ready = False
         return self._obs.copy(), reward, True, False, info

@@ -20,6 +20,7 @@ default (pass ``vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_S
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -43,7 +44,11 @@ def make_vector_env(num_envs: int = 1, *, asynchronous: bool = False, native: bo
         raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
 
     def one() -> gym.Env:
-        return gym.make(ENV_ID, max_episode_steps=max_episode_steps, **env_kwargs)
+        # v0's id with the caller's kwargs is v1 too when they carry v1's reward; gymnasium
+        # would warn that v0 is out of date on every env built here.
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
+            return gym.make(ENV_ID, max_episode_steps=max_episode_steps, **env_kwargs)
 
     if asynchronous:
         return AsyncVectorEnv([one] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)

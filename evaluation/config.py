@@ -21,8 +21,9 @@ from agents.learning_table import TableSettings
 from agents.sb3_settings import SB3Settings
 from envs.oracle import OracleSettings
 from envs.probes import ProbeSettings
+from envs.squeeze_lift import FORCE_REFERENCES
 from envs.trial import TrialSettings
-from envs.validation import Bounds, check_range
+from envs.validation import Bounds, check_choice, check_range
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,9 @@ class EnvConfig:
     """Weight of the force term of the reward (what SB3 trades against failures)."""
     failure_penalty: float = -1.0
     """Reward of a slip, drop or crush."""
+    force_reference: str = "max_force"
+    """The force cost's F_ref: "max_force" (SqueezeLift-v0) or "coulomb" (v1: the object's
+    own Coulomb force, so a percent of excess costs the same on every object)."""
     observe_friction: bool = False
     """Add the slip probe's friction estimate to the observation."""
     probe_forces_n: tuple[float, ...] = ProbeSettings().forces_n
@@ -98,6 +102,7 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         check_range("seed", self.seed, Bounds(0, 2**32 - 1, integer=True))
+        check_choice("env.force_reference", self.env.force_reference, FORCE_REFERENCES)
         check_range("n_train_objects", self.n_train_objects, Bounds(1, 10**6, integer=True))
         check_range("oracle.batch_size", self.oracle.batch_size, Bounds(1, 1024, integer=True))
         check_range("evaluate.n_objects", self.evaluate.n_objects, Bounds(1, 10**6, integer=True))
@@ -127,6 +132,7 @@ class TrainConfig:
                 "max_travel_m": e.max_travel_m,
                 "sensor_noise": e.sensor_noise, "observe_friction": e.observe_friction,
                 "force_cost": e.force_cost, "failure_penalty": e.failure_penalty,
+                "force_reference": e.force_reference,
                 "probe_forces_n": tuple(e.probe_forces_n), "trial_settings": self.trial}
 
 

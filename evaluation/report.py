@@ -267,9 +267,10 @@ def methods_table_markdown(results: dict[str, Any], timing: bool = True) -> str:
     ``timing=False`` leaves out the decision time, the one column a rerun cannot repeat.
     """
     rows = ["| method | success | 95% interval | median excess | p90 excess | max excess |"
-            " slip | drop | crush | shake held (median, p10) | held strain (median, max) |"
+            " slip | drop | crush | shake held, vertical (median, p10) |"
+            " shake held, horizontal (median, p10) | held strain (median, max) |"
             + (" decision |" if timing else ""),
-            "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if timing else "")]
+            "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if timing else "")]
     for m in METHODS:
         r = results["methods"].get(m)
         if r is None:
@@ -279,13 +280,14 @@ def methods_table_markdown(results: dict[str, Any], timing: bool = True) -> str:
                     f" {_pct(r['median_excess_force'])} | {_pct(r['p90_excess_force'])} |"
                     f" {_pct(r['max_excess_force'])} |"
                     f" {_pct(r['slip_rate'])} | {_pct(r['drop_rate'])} |"
-                    f" {_pct(r['crush_rate'])} | {_shake(r)} | {_strain(r)} |"
+                    f" {_pct(r['crush_rate'])} | {_shake(r)} | {_shake(r, 'lateral_')} |"
+                    f" {_strain(r)} |"
                     + (f" {1e3 * r['decision_time_s']:.2f} ms |" if timing else ""))
     return "\n".join(rows)
 
 
-def _shake(r: dict[str, Any]) -> str:
-    a, lo = r.get("median_accel_held_m_s2"), r.get("p10_accel_held_m_s2")
+def _shake(r: dict[str, Any], axis: str = "") -> str:
+    a, lo = r.get(f"median_{axis}accel_held_m_s2"), r.get(f"p10_{axis}accel_held_m_s2")
     return "–" if a is None else f"{a:.1f}, {lo:.1f} m/s²"
 
 

@@ -22,19 +22,21 @@ from envs.oracle_labels import OracleLabel
 from envs.shake import ShakeResult
 from envs.trial import GraspOutcome
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
+"""4: the horizontal shake (``*_lateral_accel_held_m_s2``)."""
 # |D error| thresholds whose exceedance shares results.json reports (the tail, not only p90).
 D_ERROR_THRESHOLDS = (0.10, 0.50)
 
 METHOD_FIELDS = ("n", "success_rate", "success_ci95", "median_excess_force",
                  "p90_excess_force", "max_excess_force", "slip_rate", "drop_rate",
                  "crush_rate", "diverged_rate", "decision_time_s", "median_accel_held_m_s2",
-                 "p10_accel_held_m_s2", "median_held_strain", "max_held_strain",
+                 "p10_accel_held_m_s2", "median_lateral_accel_held_m_s2",
+                 "p10_lateral_accel_held_m_s2", "median_held_strain", "max_held_strain",
                  "median_strain_energy_j")
 """Keys of each ``methods[NAME]`` entry."""
 
 RESULTS_SCHEMA: dict[str, str] = {
-    "schema_version": "int (3)",
+    "schema_version": "int (4)",
     "run": "str: the run directory, relative to the working directory",
     "objects": "str: the test family or objects file",
     "backend": "str: the physics backend of the trials",
@@ -146,7 +148,8 @@ def write_per_object(path: Path, labels: Sequence[OracleLabel], d_true: Sequence
             "crush_force_n", "measured_friction", "outside_hull"]
     for m in methods:
         cols += [f"{m}_command", f"{m}_outcome", f"{m}_steady_force_n", f"{m}_held_strain",
-                 f"{m}_accel_held_m_s2", f"{m}_strain_energy_j"]
+                 f"{m}_accel_held_m_s2", f"{m}_lateral_accel_held_m_s2",
+                 f"{m}_strain_energy_j"]
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(cols)
@@ -170,10 +173,12 @@ def write_per_object(path: Path, labels: Sequence[OracleLabel], d_true: Sequence
                 sh = shakes[m][k] if m in shakes else None
                 row += [o.command, o.outcome, o.steady_force_n, o.held_strain,
                         "" if sh is None else sh.accel_held_m_s2,
+                        "" if sh is None or not math.isfinite(sh.lateral_accel_held_m_s2)
+                        else sh.lateral_accel_held_m_s2,
                         "" if sh is None or not math.isfinite(sh.strain_energy_j)
                         else sh.strain_energy_j]
             k += 1
         else:
-            row += [""] * (1 + 6 * len(methods))
+            row += [""] * (1 + 7 * len(methods))
         w.writerow(row)
     atomic_write_text(path, buf.getvalue())

@@ -75,7 +75,7 @@ def _lost_pass(job: Pass, exc: BaseException) -> tuple[list[GraspOutcome], list[
     why = f"the worker failed: {type(exc).__name__}: {str(exc).strip()[:_REASON_CHARS]}"
     return ([GraspOutcome("diverged", float(c), job[2], math.nan, math.nan, 0.0, math.nan,
                           0.0, 0.0, math.nan, why) for c in job[1]],
-            [ShakeResult(0.0, math.nan) for _ in job[1]])
+            [ShakeResult(0.0, math.nan, 0.0) for _ in job[1]])
 
 
 def run_trials(jobs: Sequence[TrialJob], workers: int = 1, progress: bool = True,
@@ -132,8 +132,9 @@ def score(outcomes: Sequence[GraspOutcome], oracle_n: Sequence[float],
 def _damage(outcomes: Sequence[GraspOutcome], shakes: Sequence[ShakeResult] | None
             ) -> dict[str, float | None]:
     """Shake and damage fields over the successful grasps (None: none, or no shake test)."""
-    keys = ("median_accel_held_m_s2", "p10_accel_held_m_s2", "median_held_strain",
-            "max_held_strain", "median_strain_energy_j")
+    keys = ("median_accel_held_m_s2", "p10_accel_held_m_s2", "median_lateral_accel_held_m_s2",
+            "p10_lateral_accel_held_m_s2", "median_held_strain", "max_held_strain",
+            "median_strain_energy_j")
     won = [i for i, o in enumerate(outcomes) if o.success]
     if shakes is None or not won:
         return dict.fromkeys(keys)
@@ -141,7 +142,11 @@ def _damage(outcomes: Sequence[GraspOutcome], shakes: Sequence[ShakeResult] | No
     strain = np.array([outcomes[i].held_strain for i in won])
     energy = np.array([shakes[i].strain_energy_j for i in won])
     finite = energy[np.isfinite(energy)]
+    lateral = np.array([shakes[i].lateral_accel_held_m_s2 for i in won])
+    lateral = lateral[np.isfinite(lateral)]  # NaN: a backend that does not carry
     return dict(zip(keys, (float(np.median(accel)), float(np.percentile(accel, 10)),
+                           float(np.median(lateral)) if len(lateral) else None,
+                           float(np.percentile(lateral, 10)) if len(lateral) else None,
                            float(np.median(strain)), float(np.max(strain)),
                            float(np.median(finite)) if len(finite) else None), strict=True))
 

@@ -36,6 +36,7 @@ def train(*args: str) -> list[str]:
 @pytest.mark.parametrize("edit, message", [
     (("sb3: {", "sb3: {total_timestep: 5, "), r"unknown setting(s) ['total_timestep'] in sb3"),
     (("n_train_objects: 6", "n_train_objects: 0"), "n_train_objects=0"),
+    (("env: {", "env: {force_reference: weight, "), "env.force_reference='weight' is unknown"),
 ])
 def test_config_errors_surface_at_load(tmp_path, tiny, edit, message):
     tiny.write_text(TINY.replace(*edit))

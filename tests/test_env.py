@@ -1,4 +1,4 @@
-"""SoftGrasp/SqueezeLift-v0 against Gymnasium's and SB3's checkers, and its contract."""
+"""SoftGrasp/SqueezeLift-v0 (and v1's reward) against Gymnasium's and SB3's checkers, and its contract."""
 
 from __future__ import annotations
 
@@ -109,6 +109,31 @@ def test_reward_terms_sum_to_the_reward(action):
     env.close()
 
 
+def test_v1_prices_the_force_relative_to_the_objects_coulomb_force():
+    env = gym.make(envs.ENV_ID_V1, backend="particles", object_family=OBJECTS,
+                   probe_forces_n=(0.5, 1.0, 1.5), trial_settings=QUICK_TRIAL)
+    raw = env.unwrapped
+    assert (raw.force_reference, raw.force_cost) == ("coulomb", 1.0)
+    obs, _ = env.reset(seed=1)
+    _, reward, *_, info = env.step(np.array([0.5], dtype=np.float32))
+    a = QUICK_TRIAL.lift_peak_accel_m_s2()
+    want_ref = float(obs[0]) * (1 + a / 9.81) / (2 * 0.6)  # the family's friction: 0.6
+    assert info["force_reference_n"] == pytest.approx(want_ref, rel=1e-3)
+    assert info["outcome"] == "success"
+    assert reward == pytest.approx(1.0 - info["steady_force_n"] / want_ref, rel=1e-3)
+    env.close()
+
+
+def test_v1_with_probed_friction_uses_the_estimate():
+    env = quick_env(force_reference="coulomb", observe_friction=True)
+    obs, _ = env.reset(seed=0)
+    mu = float(obs[env.observation_names.index("friction")])
+    w = env.reward_weights
+    assert w.reference_n(obs) == pytest.approx(
+        float(obs[0]) * (1 + w.lift_accel_m_s2 / 9.81) / (2 * mu))
+    env.close()
+
+
 def test_zero_force_drops_and_enough_force_lifts():
     env = quick_env(object_family=OBJECTS[:1])
     env.reset(seed=0)
@@ -163,6 +188,7 @@ def test_misuse_gets_a_sentence():
         ({"force_cost": -5.0}, r"force_cost=-5.0 is outside the allowed range \[0, 1000\]"),
         ({"failure_penalty": 1.0}, r"failure_penalty=1.0 is outside the allowed range"),
         ({"success_reward": -1.0}, "success_reward"),
+        ({"force_reference": "weight"}, "force_reference='weight' is unknown; allowed"),
     ],
 )
 def test_bad_arguments_are_refused(kwargs, match):

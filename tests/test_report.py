@@ -239,8 +239,9 @@ def test_methods_table_keeps_its_format(fake):
     table = methods_table_markdown(fake[0])
     lines = table.splitlines()
     assert lines[0] == ("| method | success | 95% interval | median excess | p90 excess |"
-                        " max excess | slip | drop | crush | shake held (median, p10) |"
-                        " held strain (median, max) | decision |")
+                        " max excess | slip | drop | crush | shake held, vertical (median, p10) |"
+                        " shake held, horizontal (median, p10) | held strain (median, max) |"
+                        " decision |")
     assert len(lines) == 2 + len(METHODS) and lines[2].startswith("| table_nearest | ")
     assert lines[2].endswith(" ms |")
     plain = methods_table_markdown(fake[0], timing=False)
