@@ -90,8 +90,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def prepare(args: argparse.Namespace) -> tuple[TrainConfig, LearningTable, list, list, Any,
                                                Any]:
     """Check the run, the objects and --out before any work; return the run's config, table,
-    training labels, the test specs, the SB3 agent and the supervised regressor (each None
-    when the run has none)."""
+    training labels, the test specs, the SB3 agent after RL and before it (its warm start)
+    and the supervised regressor (each None when the run has none)."""
     run: Path = args.run
     for name in ("config.yaml", "learning_table.json", "labels.json"):
         if not (run / name).is_file():
@@ -110,16 +110,18 @@ def prepare(args: argparse.Namespace) -> tuple[TrainConfig, LearningTable, list,
         from agents.supervised_regressor import SupervisedRegressor
 
         supervised = SupervisedRegressor.load(run / SUPERVISED_FILE)
-    sb3 = None
+    sb3 = sb3_warm = None
     if (run / "sb3_model.zip").is_file():
-        from agents.sb3_regressor import SB3Regressor
+        from agents.sb3_regressor import META_FILE, WARM_START_DIR, SB3Regressor
 
         sb3 = SB3Regressor.load(run)
+        if (run / WARM_START_DIR / META_FILE).is_file():
+            sb3_warm = SB3Regressor.load(run / WARM_START_DIR)
     elif (run / "state.json").is_file() and json.loads(
             (run / "state.json").read_text()).get("sb3") == "done":
         raise UsageError(f"{run}: its state says the SB3 agent was trained, but"
                          " sb3_model.zip is missing")
-    return cfg, table, train_labels, specs, sb3, supervised
+    return cfg, table, train_labels, specs, (sb3, sb3_warm), supervised
 
 
 def test_objects(source: str, n: int, seed: int) -> list:
@@ -141,8 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
 
     # -- the run: its settings and learners, and the test objects (all checked first) -------
-    cfg, table, train_labels, specs, sb3, supervised = checked("evaluate.py", args.debug,
-                                                               lambda: prepare(args))
+    cfg, table, train_labels, specs, (sb3, sb3_warm), supervised = checked(
+        "evaluate.py", args.debug, lambda: prepare(args))
     executor = checked("evaluate.py", args.debug,
                        lambda: start_executor(executor_settings(args), args.workers))
     env_kwargs = cfg.env_kwargs()
@@ -172,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     # -- each method's command from the probe observation ------------------------------------
     mu_nominal = ObjectFamily.load(cfg.env.object_family).documented_friction
     methods_ = build_methods(cfg, table, train_labels, mu_nominal, command_max, sb3,
-                             supervised)
+                             supervised, sb3_warm)
     skipped.update(methods_.skipped)
     deciders = methods_.deciders
     commands, times = {}, {}

@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], run: Path,
                state: dict, args: argparse.Namespace) -> Path:
-    from agents.sb3_regressor import SB3Regressor
+    from agents.sb3_regressor import WARM_START_DIR, SB3Regressor
 
     settings = cfg.sb3_settings()
     checkpoint = run / "sb3_checkpoint"
@@ -221,7 +221,8 @@ def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], ru
         resume = False
     try:
         summary = agent.fit(feasible(labels), log_dir=log_dir, progress=not args.no_progress,
-                            reset_num_timesteps=not resume)
+                            reset_num_timesteps=not resume,
+                            warm_start_dir=run / WARM_START_DIR)
     except KeyboardInterrupt:
         agent.save(checkpoint)
         state["sb3"] = "interrupted"

@@ -66,7 +66,8 @@ from envs.oracle_labels import OracleLabel
 from envs.squeeze_lift import SqueezeLiftEnv
 
 __all__ = ["ALGORITHMS", "META_FILE", "MODEL_FILE", "PREFILL_MODES", "PROGRESS_COLUMNS",
-           "PROGRESS_FILE", "REPLAY_FILE", "VECNORMALIZE_FILE", "SB3Regressor", "SB3Settings"]
+           "PROGRESS_FILE", "REPLAY_FILE", "VECNORMALIZE_FILE", "WARM_START_DIR", "SB3Regressor",
+           "SB3Settings"]
 
 logger = logging.getLogger(__name__)
 
@@ -77,6 +78,8 @@ VECNORMALIZE_FILE = "vecnormalize.pkl"
 REPLAY_FILE = "sb3_replay.pkl"
 META_FILE = "sb3_meta.json"
 BC_FILE = "sb3_bc.npz"
+WARM_START_DIR = "sb3_warm_start"
+"""Where train.py saves the agent before its first RL trial (evaluate.py scores it too)."""
 META_VERSION = 2
 """2: the action map (residual on the Coulomb prior) is saved; a version-1 save was
 trained with the env's linear action map and loads with ``action_mode="absolute"``."""
@@ -152,8 +155,12 @@ class SB3Regressor:
         progress: bool = True,
         callback: BaseCallback | list[BaseCallback] | None = None,
         reset_num_timesteps: bool = True,
+        warm_start_dir: str | Path | None = None,
     ) -> dict[str, Any]:
         """Warm-start from ``labels`` (if enabled and any are feasible), then RL.
+
+        With ``warm_start_dir`` the warm-started agent is saved there before any RL trial,
+        so that evaluation can score the policy before RL beside the one after it.
 
         With ``reset_num_timesteps=False`` on an agent already trained (or loaded), the
         warm start is skipped and RL continues until ``settings.total_timesteps`` trials in
@@ -165,11 +172,12 @@ class SB3Regressor:
         rate and mean reward over the last ~100 training episodes, and where logs went.
         """
         with _one_torch_thread():
-            return self._fit(labels, log_dir, progress, callback, reset_num_timesteps)
+            return self._fit(labels, log_dir, progress, callback, reset_num_timesteps,
+                             warm_start_dir)
 
     def _fit(self, labels: Sequence[OracleLabel], log_dir: str | Path | None, progress: bool,
              callback: BaseCallback | list[BaseCallback] | None,
-             reset_num_timesteps: bool) -> dict[str, Any]:
+             reset_num_timesteps: bool, warm_start_dir: str | Path | None) -> dict[str, Any]:
         s = self.settings
         t0 = time.perf_counter()
         log_path = None if log_dir is None else Path(log_dir)
@@ -204,6 +212,8 @@ class SB3Regressor:
                         self._model, vecnorm, usable, s, control_mode=self.control_mode,
                         command_max=self.action_map, rig=self._rig_setup,
                         weights=self._reward_weights, progress=progress)
+                    if warm_start_dir is not None:
+                        self.save(warm_start_dir)
             summary.update(self.warm_start_summary)
             remaining = s.total_timesteps - (self._model.num_timesteps if resume else 0)
             tracker = ProgressCallback(None if log_path is None else log_path / PROGRESS_FILE,

@@ -42,7 +42,7 @@ class Methods:
 
 def build_methods(cfg: TrainConfig, table: LearningTable, train_labels: Sequence[OracleLabel],
                   nominal_friction: float, command_max: float, sb3: Any = None,
-                  supervised: Any = None) -> Methods:
+                  supervised: Any = None, sb3_warm_start: Any = None) -> Methods:
     """Each method's decider for ``cfg``'s control mode (module docstring)."""
     names = table.observation_names
     w_i = names.index("weight_n")
@@ -94,6 +94,11 @@ def build_methods(cfg: TrainConfig, table: LearningTable, train_labels: Sequence
         skipped["supervised"] = "the run holds no supervised regressor (supervised.json)"
     if sb3 is not None:
         deciders["sb3"] = sb3.predict
+    if sb3_warm_start is not None:  # the same agent before its first RL trial
+        deciders["sb3_warm_start"] = sb3_warm_start.predict
+    else:
+        skipped["sb3_warm_start"] = ("the run holds no sb3_warm_start/ (no SB3 agent, or one"
+                                     " trained without a warm start)")
     baselines: dict[str, Any] = {"nominal_friction": nominal_friction}
     if travel:
         baselines.update(weight_ratio_x_over_w=ratio, travel_factor=factor)

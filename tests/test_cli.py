@@ -45,7 +45,8 @@ def tiny_run(tmp_path_factory) -> Path:
 
 def test_train_writes_the_run_directory(tiny_run):
     for name in ("config.yaml", "learning_table.json", "labels.json", "table_curve.csv",
-                 "learning_curve.png", "state.json", "sb3_model.zip"):
+                 "learning_curve.png", "state.json", "sb3_model.zip",
+                 "sb3_warm_start/sb3_meta.json"):
         assert (tiny_run / name).is_file(), name
     table = json.loads((tiny_run / "learning_table.json").read_text())
     assert table["schema_version"] == 1 and len(table["entries"]) == 6
@@ -76,6 +77,7 @@ def test_evaluate_writes_results_and_report(tiny_run, tmp_path):
     c = results["counts"]
     assert c["requested"] == 4 and c["scored"] + len(c["excluded"]) == c["requested"]
     assert results["methods"]["max_force"]["median_excess_force"] > 0.5
+    assert "sb3_warm_start" in results["methods"]  # the policy before RL, beside after
     assert results["provenance"]["commands"][0].startswith("python train.py")
     for name in ("per_object.csv", "report.md", "deformability.png", "commands.png",
                  "methods.png", "refinement.png", "shake.png", "dependence.png"):
