@@ -369,11 +369,14 @@ def measure_damping(
     lattice: Lattice | None = None,
     *,
     damping: DampingProbeSettings | None = None,
+    fused: bool = True,
 ) -> list[DampingResult]:
     """The damping probe (module docstring), one result per batch copy.
 
     ``settings`` gives the approach speed and the least preload force (``touch_force_n``);
-    ``damping`` the probe's own motion and acceptance.
+    ``damping`` the probe's own motion and acceptance. ``fused``: with per-step control,
+    hand the whole gap schedule to the backend's ``follow_gap_schedule`` where it has one
+    (one kernel call, the same numbers bit for bit); False keeps the step-by-step loop.
     """
     cfg = settings or ProbeSettings()
     dcfg = damping or DampingProbeSettings()
@@ -411,7 +414,12 @@ def measure_damping(
     t[0], gap[0], force[0] = start.time_s, gap0, start.squeeze_force_n
     top = max(dcfg.speeds_m_s + (dcfg.reopen_speed_m_s,))
     steps = np.diff(np.vstack([np.zeros((1, b)), x_cmd]), axis=0)
-    for k in range(n):
+    follow = getattr(backend, "follow_gap_schedule", None) if fused and per_step else None
+    if follow is not None:  # the loop below in one backend call, bit for bit
+        rates = np.minimum(np.maximum(np.max(np.abs(steps), axis=1) / dt * (1.0 + 1e-9), 1e-9),
+                           2.0 * top)
+        t[1:], gap[1:], force[1:] = follow(gap0[None, :] - x_cmd, rates)
+    for k in range(0 if follow is not None else n):
         if per_step:
             rate = float(np.max(np.abs(steps[k]))) / dt
             backend.squeeze_gap(gap0 - x_cmd[k], min(max(rate * (1.0 + 1e-9), 1e-9), 2.0 * top))

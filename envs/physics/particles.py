@@ -48,7 +48,7 @@ import numpy as np
 from envs.lattice import Lattice, discretize
 from envs.objects import ObjectSpec
 from envs.physics import particle_kernel as kernel
-from envs.physics import ragged
+from envs.physics import gap_schedule, ragged
 from envs.physics.base import (
     GRAVITY_M_S2,
     Sensors,
@@ -376,7 +376,7 @@ class ParticleBackend:
             return
         self._run_kernel(n_steps)
 
-    def _run_kernel(self, n_steps: int) -> None:
+    def _plain_groups(self) -> tuple:
         groups = (self._state, self._springs, self._env, self._anchors, self._palms,
                   self._lift, self._sensing, self._limits)
         # The plain tuples hold the same arrays while no group was replaced (commands that
@@ -384,18 +384,58 @@ class ParticleBackend:
         cached = getattr(self, "_plain", None)
         if cached is None or any(a is not b for a, b in zip(cached[0], groups, strict=True)):
             cached = self._plain = (groups, kernel.plain(*groups))
+        return cached[1]
+
+    def _run_kernel(self, n_steps: int) -> None:
         clock = (self.time_s, self._dt, n_steps, self._integrator == "symplectic")
-        job = (*cached[1], clock)
+        job = (*self._plain_groups(), clock)
         # Alone, in chunks of copies, or in a lockstep pass with other objects. In chunks,
         # after a divergence the other chunks may have run on past its step: the state is
         # left where it blew up, as documented, and the error is the one-call error.
-        done, code, copy, value = ragged.run(job, self._chunks)
+        self._count_steps(*ragged.run(job, self._chunks))
+
+    def _count_steps(self, done: int, code: int, copy: int, value: float) -> None:
         self._steps += int(done)
         if code != 0:
             raise SimulationDiverged(
                 self.time_s,
                 f"{kernel.DIVERGENCE_CAUSES[int(code)]} (copy {copy}, value {value:.4g})",
             )
+
+    def follow_gap_schedule(self, gaps_m: np.ndarray, rates_m_s: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each row k: ``squeeze_gap(gaps_m[k], rates_m_s[k])``, then one step; in one
+        kernel call (``envs.physics.gap_schedule``), bit for bit that loop, which runs
+        instead where the call does not apply (a lateral load, copies in chunks, a command
+        ``squeeze_gap`` refuses: it raises at its row, as the loop does).
+
+        ``gaps_m`` (n, B), ``rates_m_s`` (n,). Returns ``time_s`` (n,), ``palm_gap_m`` and
+        ``squeeze_force_n`` (n, B), read after each step.
+        """
+        self._require_reset()
+        gaps = np.asarray(gaps_m, dtype=float).reshape(len(rates_m_s), self._batch)
+        rates = np.asarray(rates_m_s, dtype=float)
+        n = len(rates)
+        fused = (self._lateral == 0.0 and len(self._chunks) == 1
+                 and bool(np.all(np.isfinite(gaps)) and np.all(gaps > 0))
+                 and bool(np.all((rates > 0.0) & (rates <= self.settings.max_node_speed_m_s))))
+        if not fused:
+            t, gap, force = np.empty(n), np.empty((n, self._batch)), np.empty((n, self._batch))
+            for k in range(n):
+                self.squeeze_gap(gaps[k], float(rates[k]))
+                s = self.advance(self._dt)
+                t[k], gap[k], force[k] = s.time_s, s.palm_gap_m, s.squeeze_force_n
+            return t, gap, force
+        rec_x, rec_f = np.empty((n, self._batch, 2)), np.empty((n, self._batch, 2))
+        steps0 = self._steps
+        job = ragged.Call(gap_schedule.run_gap_schedule, (
+            *self._plain_groups(), steps0, self._dt, self._integrator == "symplectic",
+            *gap_schedule.schedule_commands(gaps, rates), rec_x, rec_f))
+        self._count_steps(*ragged.run(job, self._chunks))
+        # Sensors' own arithmetic on rows laid out as its (B, 2): palm 1's x minus palm 0's,
+        # and the mean of the palms' forces.
+        return ((steps0 + np.arange(1, n + 1)) * self._dt, rec_x[:, :, 1] - rec_x[:, :, 0],
+                rec_f.mean(axis=2))
 
     # -- reading ----------------------------------------------------------------------------
     def sensors(self) -> Sensors:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import TypeVar
 
 import numba
@@ -53,17 +54,32 @@ def _pool() -> ThreadPoolExecutor:
     return _POOL
 
 
-def run_jobs(jobs: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Run every job (plain ``run_steps`` argument tuples); return ``run_steps``'s four
-    results per job as arrays (steps done, divergence code, copy, value).
+@dataclass(frozen=True)
+class Call:
+    """A job that is another kernel than ``run_steps`` (one that releases the GIL and
+    returns ``run_steps``'s four results): ``fn(*args)``, e.g. a gap schedule
+    (``envs.physics.gap_schedule``)."""
 
-    ``run_steps`` releases the GIL, so the jobs run in parallel on a pool of
+    fn: Callable
+    args: tuple
+
+
+def _execute(job: tuple | Call) -> tuple:
+    return job.fn(*job.args) if isinstance(job, Call) else kernel.run_steps(*job)
+
+
+def run_jobs(jobs: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Run every job (plain ``run_steps`` argument tuples, or :class:`Call`); return
+    ``run_steps``'s four results per job as arrays (steps done, divergence code, copy,
+    value).
+
+    The kernels release the GIL, so the jobs run in parallel on a pool of
     ``NUMBA_NUM_THREADS`` threads (one job runs here, without the pool).
     """
     if len(jobs) == 1:
-        results = [kernel.run_steps(*jobs[0])]
+        results = [_execute(jobs[0])]
     else:
-        results = list(_pool().map(lambda job: kernel.run_steps(*job), jobs))
+        results = list(_pool().map(_execute, jobs))
     done, code, copy, value = zip(*results, strict=True) if results else ((), (), (), ())
     return (np.asarray(done, dtype=np.int64), np.asarray(code, dtype=np.int64),
             np.asarray(copy, dtype=np.int64), np.asarray(value, dtype=float))
@@ -129,12 +145,15 @@ def combine(done: np.ndarray, code: np.ndarray, copy: np.ndarray, value: np.ndar
     return step, c, b, v
 
 
-def run(job: tuple, bounds: list[tuple[int, int]]) -> tuple[int, int, int, float]:
+def run(job: tuple | Call, bounds: list[tuple[int, int]]) -> tuple[int, int, int, float]:
     """Step one backend's job: inside :func:`lockstep_map`, in the next shared pass;
-    else alone, split in ``bounds`` chunks of copies when there are several."""
+    else alone, split in ``bounds`` chunks of copies when there are several (a
+    :class:`Call` runs whole)."""
     lockstep = getattr(_LOCAL, "lockstep", None)
     if lockstep is not None:
         return lockstep.submit(job)
+    if isinstance(job, Call):
+        return job.fn(*job.args)
     if len(bounds) == 1:
         return kernel.run_steps(*job)
     parts = split_copies(job, bounds)

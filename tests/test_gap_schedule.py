@@ -1,0 +1,88 @@
+"""The damping probe's gap schedule in one kernel call is the step-by-step loop, bit for bit
+(envs/physics/gap_schedule.py)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from envs.damping_probe import DampingProbeSettings, measure_damping
+from envs.objects import ObjectFamily, ObjectSpec
+from envs.physics import ragged
+from envs.physics.particles import ParticleBackend
+from envs.probes import ProbeSettings
+
+DAMPED = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, 0.05, friction=0.5)
+UNDAMPED = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, friction=0.5)
+# Recorded from the step-by-step loop at commit 97f7059, before the schedule existed:
+# (damping, its standard error, the model's R^2, the stiffness, the probe's time) as hex.
+RECORDED = {
+    UNDAMPED: ("0x1.22fe638b9c052p-7", "0x1.838efa554c451p-8", "0x1.fffff98f15df1p-1",
+               "0x1.2f6d5b378c533p+13", "0x1.0a7c854daf4bbp+0"),
+    DAMPED: ("0x1.ed5bfe45537edp-1", "0x1.c87e11a93bf33p-10", "0x1.fffffffe6e30dp-1",
+             "0x1.2f6ae7dab2347p+13", "0x1.0a5e517946e3ap+0"),
+}
+
+
+def _fields(result) -> list:
+    """Every field but the wall time, arrays as bytes: equal means bit for bit."""
+    out = []
+    for f in dataclasses.fields(result):
+        if f.name == "wall_time_s":
+            continue
+        v = getattr(result, f.name)
+        out.append(v.tobytes() if isinstance(v, np.ndarray) else
+                   float(v).hex() if isinstance(v, float) else v)
+    return out
+
+
+@pytest.mark.parametrize("spec", [DAMPED, UNDAMPED])
+def test_probe_reproduces_the_recorded_step_by_step_values(spec):
+    (res,) = measure_damping(ParticleBackend(1), spec, ProbeSettings())
+    got = (res.damping_n_s_per_m, res.stderr_n_s_per_m, res.model_r_squared,
+           res.stiffness_n_per_m, res.probe_time_s)
+    assert [float(v).hex() for v in got] == list(RECORDED[spec])
+
+
+@pytest.mark.parametrize(("batch", "damping"), [
+    (1, DampingProbeSettings()), (3, DampingProbeSettings()),
+    (2, DampingProbeSettings(pool_copies=False)), (1, DampingProbeSettings(lift_height_m=0.0)),
+])
+def test_fused_schedule_is_the_loop_bit_for_bit(batch, damping):
+    spec = ObjectFamily.load("unseen").sample(np.random.default_rng(3))
+    runs = []
+    for fused in (True, False):
+        be = ParticleBackend(batch)
+        res = measure_damping(be, spec, ProbeSettings(), damping=damping, fused=fused)
+        runs.append(([_fields(r) for r in res], be.positions_m().tobytes(),
+                     be.velocities_m_s().tobytes(), be.time_s))
+    assert runs[0] == runs[1]
+
+
+def _schedule(be: ParticleBackend, n: int) -> tuple[np.ndarray, np.ndarray]:
+    gap0 = be.sensors().palm_gap_m
+    x = 0.002 * np.sin(np.linspace(0.0, 3.0, n))[:, None] * np.ones(be.batch_size)
+    return gap0 - x, np.full(n, 0.05)
+
+
+def test_schedule_in_a_lockstep_pass_is_the_schedule_alone():
+    def run(spec):
+        be = ParticleBackend(1)
+        be.reset(spec)
+        t, gap, force = be.follow_gap_schedule(*_schedule(be, 300))
+        return t.tobytes(), gap.tobytes(), force.tobytes(), be.positions_m().tobytes()
+
+    specs = [DAMPED, UNDAMPED]
+    assert ragged.lockstep_map(run, specs, width=2) == [run(s) for s in specs]
+
+
+def test_a_refused_command_raises_at_its_step_as_the_loop_does():
+    be = ParticleBackend(1)
+    be.reset(UNDAMPED)
+    gaps, rates = _schedule(be, 50)
+    rates[20] = 0.0
+    with pytest.raises(ValueError, match="rate_m_s"):
+        be.follow_gap_schedule(gaps, rates)
+    assert be.time_s == pytest.approx(20 * be.dt_s)
