@@ -47,8 +47,8 @@ import numpy as np
 
 from envs.lattice import Lattice, discretize
 from envs.objects import ObjectSpec
-from envs.physics import particle_kernel as kernel
 from envs.physics import gap_schedule, ragged
+from envs.physics import particle_kernel as kernel
 from envs.physics.base import (
     GRAVITY_M_S2,
     Sensors,
@@ -66,6 +66,7 @@ from envs.physics.particle_settings import (
     derive,
     same_lattice,
 )
+from envs.physics.prefix_memo import PrefixMemo
 from envs.physics.stiffness import bottom_contact_set, spring_energy_j
 from envs.render import render_side_view
 from envs.validation import NON_NEGATIVE, POSITIVE, Bounds, check_choice, check_range
@@ -89,6 +90,9 @@ class ParticleBackend:
         threads: split the batch into this many chunks of copies stepped in parallel
             (``envs.physics.ragged``; each chunk keeps >= ``SIMD_MIN_BATCH`` copies, so
             small batches stay whole). Results are bit for bit those of one thread.
+        replay_prefix: restore, rather than simulate again, the states after a reset of
+            the same object and after its first palm closing (``envs.physics.prefix_memo``;
+            bit for bit the same).
 
     The step and contact stiffness depend on the lattice, so they are fixed at
     :meth:`reset`; ``dt_s`` reads the step in force. After ``SimulationDiverged`` the state
@@ -105,6 +109,7 @@ class ParticleBackend:
         gravity_m_s2: float = GRAVITY_M_S2,
         settings: ParticleSettings | None = None,
         threads: int = 1,
+        replay_prefix: bool = True,
     ) -> None:
         check_range("batch_size", batch_size, Bounds(1, math.inf, integer=True))
         check_range("threads", threads, Bounds(1, 1024, integer=True))
@@ -123,6 +128,7 @@ class ParticleBackend:
         self._dt = float("nan")
         self._steps = 0
         self._lateral = 0.0
+        self._memo = PrefixMemo(enabled=bool(replay_prefix))
 
     # -- protocol properties ----------------------------------------------------------------
     @property
@@ -187,12 +193,16 @@ class ParticleBackend:
             f"min of T0/10 = {d.dt_ref:g} s and the contact bound"
             f" {d.step_bound(MEASURED_STABLE_RATIO):g} s of this lattice",
         )
+        if self._memo.reset(self, lattice, (self._dt, self._integrator, self._gravity,
+                                            self.settings)):
+            return self.sensors()
         self._allocate(lattice)
         # Without a static sag (an object resting on one particle) it settles dynamically,
         # which takes longer than trimming the sag's residual.
         settle = self.settings.settle_s if d.sag is not None else self.settings.dynamic_settle_s
         self._run(step_count(settle, self._dt))
         self._steps = 0
+        self._memo.settled(self)
         return self.sensors()
 
     def _allocate(self, lattice: Lattice) -> None:
@@ -268,6 +278,7 @@ class ParticleBackend:
     def open_palms(self, gap_m: float | np.ndarray) -> None:
         """Place the palms ``gap_m`` apart at once (position mode); their contacts restart."""
         self._require_reset()
+        self._memo.end()
         gap = as_batch(gap_m, self._batch, "gap_m")
         if np.any(gap <= 0):
             raise ValueError(f"gap_m={gap_m!r} must be positive")
@@ -292,6 +303,7 @@ class ParticleBackend:
         if np.any(force < 0):
             raise ValueError(f"force_n={force_n!r} must be >= 0 (each palm pushes inward)")
         check_range("ramp_s", ramp_s, NON_NEGATIVE)
+        self._memo.end()
         palms = self._palms
         palms.f_from[:] = np.where(
             palms.mode == 1, self._current_command(), self._sensing.palm_f_filt.mean(axis=0)
@@ -317,6 +329,7 @@ class ParticleBackend:
             raise ValueError(f"gap_m={gap_m!r} must be positive")
         check_range("rate_m_s", rate_m_s,
                     Bounds(0.0, self.settings.max_node_speed_m_s, low_inclusive=False))
+        self._memo.command(("gap", gap.tobytes(), float(rate_m_s)))
         palms = self._palms
         palms.target_x[0] = -gap / 2.0
         palms.target_x[1] = gap / 2.0
@@ -328,6 +341,7 @@ class ParticleBackend:
         self._require_reset()
         height = as_batch(height_m, self._batch, "height_m")
         check_range("duration_s", duration_s, POSITIVE)
+        self._memo.end()
         lift = self._lift
         self._lift = lift._replace(lift_z0=lift.lift_z.copy(), lift_dz=height - lift.lift_z,
                                    lift_t0=self.time_s, lift_dur=float(duration_s))
@@ -339,6 +353,7 @@ class ParticleBackend:
         -a dt_chunk before each ``LATERAL_KICK_S`` chunk of steps (the kernel has no lateral
         body force). The poured weight adds no inertia."""
         self._require_reset()
+        self._memo.end()
         self._lateral, scale = check_inertial_load(lateral_accel_m_s2, gravity_scale)
         self._env = self._env._replace(gravity=self._gravity * scale)
 
@@ -354,12 +369,16 @@ class ParticleBackend:
         """Simulate ``duration_s`` rounded up to whole steps; raises ``SimulationDiverged``."""
         self._require_reset()
         check_range("duration_s", duration_s, NON_NEGATIVE)
-        self._run(step_count(duration_s, self._dt))
+        n_steps = step_count(duration_s, self._dt)
+        if not self._memo.replay(self, n_steps):
+            self._run(n_steps)
+            self._memo.advanced(self)
         return self.sensors()
 
     def step(self, n_steps: int = 1) -> None:
         """Advance exactly ``n_steps`` time steps (for tests and benchmarks)."""
         self._require_reset()
+        self._memo.end()
         self._run(int(n_steps))
 
     def _run(self, n_steps: int) -> None:
@@ -413,6 +432,7 @@ class ParticleBackend:
         ``squeeze_force_n`` (n, B), read after each step.
         """
         self._require_reset()
+        self._memo.end()
         gaps = np.asarray(gaps_m, dtype=float).reshape(len(rates_m_s), self._batch)
         rates = np.asarray(rates_m_s, dtype=float)
         n = len(rates)
@@ -476,6 +496,7 @@ class ParticleBackend:
         For tests and diagnostics (an object placed in free space, a stretched state).
         """
         self._require_reset()
+        self._memo.end()
         shape = (self._batch, self._state.pos.shape[1], 3)
         for name, arr in (("positions_m", positions_m), ("velocities_m_s", velocities_m_s)):
             a = np.asarray(arr, dtype=float)
