@@ -17,22 +17,32 @@ Rows (docs/speed.md explains each):
   solve; PyBullet: a fine quasi-static probe) or the same nominal E (MuJoCo);
 * env episodes/s with fresh objects (reset = probe, then one grasp): one env, and 8 envs
   as one process one after another, 8 subprocesses, and the native lockstep vector env.
+
+``--compare DIR`` prints instead a before/after table: the env rows and the oracle labels
+measured on the checkout in DIR (before) and on this one (after), each in a fresh process
+(``--measure KEY``, importing the project from ``BENCH_SPEED_SRC``), alternating which goes
+first, ``--rounds`` times; medians. Wall time, and process CPU time where one process does
+all the work (the machine is shared: CPU time counts other jobs less).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing as mp
 import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-# This checkout's project (not another one pip installed) and bench_mujoco beside us.
-sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
+# This checkout's project (not another one pip installed; BENCH_SPEED_SRC: the checkout
+# --compare measures as "before") and bench_mujoco beside us.
+SRC = os.environ.get("BENCH_SPEED_SRC") or str(Path(__file__).resolve().parents[1])
+sys.path[:0] = [SRC, str(Path(__file__).resolve().parent)]
 
 from envs.lattice import discretize  # noqa: E402
 from envs.objects import ObjectSpec  # noqa: E402
@@ -187,35 +197,106 @@ def _episodes(vec, episodes: int) -> float:
     return rate
 
 
-def env_rates(rows: list[str], episodes: int) -> None:
+def _one_env(episodes: int) -> tuple[float, float]:
+    """(wall, CPU) episodes/s of one env, fresh objects."""
+    import gymnasium as gym
+
+    import envs
+
+    env = gym.make(envs.ENV_ID, backend="particles")
+    env.reset(seed=0)
+    env.step(np.zeros(1, dtype=np.float32))
+    t0, c0 = time.perf_counter(), time.process_time()
+    for i in range(episodes):
+        env.reset(seed=i + 1)
+        env.step(np.zeros(1, dtype=np.float32))
+    rates = episodes / (time.perf_counter() - t0), episodes / (time.process_time() - c0)
+    env.close()
+    return rates
+
+
+VEC_KINDS = {"serial": "8 envs, one process, one after another",
+             "subprocesses": "8 envs, 8 subprocesses",
+             "native": "8 envs, native lockstep vector env"}
+
+
+def _vec_env(kind: str):
     import gymnasium as gym
 
     import envs
     from envs.vector import make_vector_env
 
-    env = gym.make(envs.ENV_ID, backend="particles")
-    env.reset(seed=0)
-    env.step(np.zeros(1, dtype=np.float32))
-    t0 = time.perf_counter()
-    for i in range(episodes):
-        env.reset(seed=i + 1)
-        env.step(np.zeros(1, dtype=np.float32))
-    one = episodes / (time.perf_counter() - t0)
-    env.close()
+    if kind == "serial":
+        return make_vector_env(8, native=False, backend="particles")
+    if kind == "subprocesses":
+        return make_vector_env(8, asynchronous=True, backend="particles")
+    return gym.make_vec(envs.ENV_ID, num_envs=8, vectorization_mode="vector_entry_point",
+                        backend="particles")
+
+
+def env_rates(rows: list[str], episodes: int) -> None:
+    one, _ = _one_env(episodes)
     _row(rows, "env episodes/s, fresh objects, 1 env", f"{one:.1f}", ">= 30",
          "met" if one >= 30 else "missed")
-    kinds = {
-        "8 envs, one process, one after another": make_vector_env(8, native=False,
-                                                                  backend="particles"),
-        "8 envs, 8 subprocesses": make_vector_env(8, asynchronous=True, backend="particles"),
-        "8 envs, native lockstep vector env": gym.make_vec(
-            envs.ENV_ID, num_envs=8, vectorization_mode="vector_entry_point",
-            backend="particles"),
-    }
-    for name, vec in kinds.items():
-        rate = _episodes(vec, 2 * episodes)
+    for kind, name in VEC_KINDS.items():
+        rate = _episodes(_vec_env(kind), 2 * episodes)
         _row(rows, f"env episodes/s, {name}", f"{rate:.1f}", ">= 100",
              "met" if rate >= 100 else "missed")
+
+
+def _label_s(alpha: float, repeats: int) -> tuple[float, float]:
+    """(wall, CPU) seconds of one oracle label of the cube, B = 1, median of ``repeats``."""
+    lat = discretize(CUBE, alpha_m=alpha)
+    be = ParticleBackend(1)
+    min_grasp_force(be, CUBE, lattice=lat)
+    walls, cpus = [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        min_grasp_force(be, CUBE, lattice=lat)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus)
+
+
+# --compare: what each row measures (a fresh process per measurement) and its target.
+MEASURES = {
+    "env1": ("env episodes/s, fresh objects, 1 env", ">= 30",
+             lambda a: _one_env(a.episodes)),
+    **{f"env8_{kind}": (f"env episodes/s, {name}", ">= 100",
+                        lambda a, kind=kind: (_episodes(_vec_env(kind), 2 * a.episodes), None))
+       for kind, name in VEC_KINDS.items()},
+    "label27": ("oracle label, 27 particles, B=1 (s)", "", lambda a: _label_s(ALPHA_27, 3)),
+    "label125": ("oracle label, 125 particles, B=1 (s)", "<= 0.5 s",
+                 lambda a: _label_s(ALPHA_125, 3)),
+}
+
+
+def compare(rows: list[str], before: Path, rounds: int, episodes: int) -> None:
+    """The before/after table (module docstring)."""
+    got: dict[tuple[str, str], list[tuple[float, float | None]]] = {}
+    for r in range(rounds):
+        for key in MEASURES:
+            order = [("before", str(before)), ("after", SRC)]
+            for tag, src in order if r % 2 == 0 else order[::-1]:
+                out = subprocess.run(
+                    [sys.executable, __file__, "--measure", key, "--episodes", str(episodes)],
+                    env={**os.environ, "BENCH_SPEED_SRC": src}, check=True,
+                    capture_output=True, text=True).stdout
+                got.setdefault((key, tag), []).append(tuple(json.loads(out.splitlines()[-1])))
+                print(f"round {r}: {key} {tag} {got[(key, tag)][-1]}", file=sys.stderr)
+    rows[:] = ["| measure | before (wall) | after (wall) | after/before | before (CPU) |"
+               " after (CPU) | target |", "|---|---|---|---|---|---|---|"]
+    for key, (what, target, _) in MEASURES.items():
+        med = {tag: [statistics.median(v[i] for v in got[(key, tag)]) if got[(key, tag)][0][i]
+                     is not None else None for i in (0, 1)] for tag in ("before", "after")}
+        label = key.startswith("label")
+        ratio = med["before"][0] / med["after"][0] if label else med["after"][0] / med["before"][0]
+        fmt = (lambda v: "" if v is None else f"{v:.2f}") if label else (
+            lambda v: "" if v is None else f"{v:.1f}")
+        rows.append(f"| {what} | {fmt(med['before'][0])} | {fmt(med['after'][0])} |"
+                    f" {ratio:.2f}x faster | {fmt(med['before'][1])} | {fmt(med['after'][1])} |"
+                    f" {target} |")
+        print(rows[-1], flush=True)
 
 
 def main() -> None:
@@ -225,10 +306,20 @@ def main() -> None:
     p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo rows")
     p.add_argument("--skip", default="", help="comma list of springs,trials,env to skip")
     p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--compare", type=Path, default=None, metavar="DIR",
+                   help="before/after table against the checkout in DIR")
+    p.add_argument("--rounds", type=int, default=3, help="--compare: rounds (medians)")
+    p.add_argument("--measure", choices=sorted(MEASURES), help=argparse.SUPPRESS)
     args = p.parse_args()
+    if args.measure:  # one measurement for --compare, in this process: print it
+        print(json.dumps(MEASURES[args.measure][2](args)))
+        return
     skip = set(filter(None, args.skip.split(",")))
     rows = ["| measure | value | target | note |", "|---|---|---|---|"]
     print("\n".join(rows), flush=True)
+    if args.compare:
+        compare(rows, args.compare, args.rounds, args.episodes)
+        skip = {"springs", "trials", "env"}
     if "springs" not in skip:
         springs(rows, args.repeats)
     if "trials" not in skip:
