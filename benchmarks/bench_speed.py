@@ -284,7 +284,7 @@ def compare(rows: list[str], before: Path, rounds: int, episodes: int) -> None:
                     capture_output=True, text=True).stdout
                 got.setdefault((key, tag), []).append(tuple(json.loads(out.splitlines()[-1])))
                 print(f"round {r}: {key} {tag} {got[(key, tag)][-1]}", file=sys.stderr)
-    rows[:] = ["| measure | before (wall) | after (wall) | after/before | before (CPU) |"
+    rows[:] = ["| measure | before (wall) | after (wall) | speed-up (wall) | before (CPU) |"
                " after (CPU) | target |", "|---|---|---|---|---|---|---|"]
     for key, (what, target, _) in MEASURES.items():
         med = {tag: [statistics.median(v[i] for v in got[(key, tag)]) if got[(key, tag)][0][i]
