@@ -3,14 +3,15 @@ per time step.
 
 The damping probe (``envs.damping_probe``) commands the palm gap every step: at step k
 ``squeeze_gap(gap[k], rate[k])`` then ``advance(dt)``, and it reads the gap and the squeeze
-force after each step. From Python that costs about 30 us a step, ten times the 27-particle
-step itself. :func:`run_gap_schedule` does the same in one numba call: per step it writes
-the very fields ``ParticleBackend.squeeze_gap`` writes (targets, speed, position mode),
-runs one step through the very ``run_steps`` code with the clock a one-step ``advance``
-passes (t0 = steps x dt, computed here without fast-math so it is Python's product), and
-records the palms' x and filtered forces. The per-step commands are computed by numpy with
-the same element-wise operations the Python loop applies to each row, so the whole is bit
-for bit the loop (tests/test_gap_schedule.py).
+force after each step. From Python that cost about 50 us a step (the round trip, the
+commands' checks and a ``Sensors``), many times a 30-particle step itself (docs/speed.md).
+:func:`run_gap_schedule` does the same in one numba call: per step it writes the very
+fields ``ParticleBackend.squeeze_gap`` writes (targets, speed, position mode), runs one
+step through the very ``run_steps`` code with the clock a one-step ``advance`` passes
+(t0 = steps x dt, computed here without fast-math so it is Python's product), and records
+the palms' x and filtered forces. The per-step commands are computed by numpy with the
+same element-wise operations the Python loop applies to each row, so the whole is bit for
+bit the loop (tests/test_gap_schedule.py).
 """
 
 from __future__ import annotations
