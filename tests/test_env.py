@@ -1,4 +1,4 @@
-"""SoftGrasp/SqueezeLift-v0 (and v1's reward) against Gymnasium's and SB3's checkers, and its contract."""
+"""SoftGrasp/SqueezeLift-v0 and v1 against Gymnasium's and SB3's checkers, and their contract."""
 
 from __future__ import annotations
 
