@@ -84,6 +84,9 @@ class SB3Settings:
     gamma: float = 0.0
     """Discount. Episodes are one grasp (terminated=True), so Q is the one-step expected
     reward; 0 makes that explicit (no bootstrapped target at all)."""
+    sac_target_entropy: bool = True
+    """SAC only: target the entropy of a Gaussian of ``action_noise_std`` (tuned to the
+    exploration the other algorithms use) instead of SB3's "auto" (-dim(A) = -1)."""
     bc_alpha: float = 0.0
     """TD3 only: > 0 adds TD3+BC's behaviour-cloning term to the actor loss,
     -λ·Q(s, π(s)) + (π(s) - a_label(s))², λ = bc_alpha / mean|Q|, on the warm-start
@@ -93,7 +96,7 @@ class SB3Settings:
         check_choice("SB3Settings.algorithm", self.algorithm, ALGORITHMS)
         check_choice("SB3Settings.prefill", self.prefill, PREFILL_MODES)
         check_choice("SB3Settings.action_mode", self.action_mode, ACTION_MODES)
-        for name in ("warm_start", "log_features"):
+        for name in ("warm_start", "log_features", "sac_target_entropy"):
             check_bool(f"SB3Settings.{name}", getattr(self, name))
         validate_fields(self, _SETTINGS_BOUNDS)
         arch = check_sequence("SB3Settings.net_arch", self.net_arch, _LAYER_WIDTH,

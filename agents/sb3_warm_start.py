@@ -112,6 +112,15 @@ class TD3BC(TD3):
         return None
 
 
+def sac_target_entropy(settings: SB3Settings) -> float | str:
+    """SAC's target entropy: that of a 1-D Gaussian of the exploration std,
+    ln(std sqrt(2 pi e)), so SAC explores as much as TD3 does around its action; SB3's
+    "auto" (-1, a std of about 0.09 before the tanh) when ``sac_target_entropy`` is off."""
+    if not settings.sac_target_entropy or settings.action_noise_std <= 0:
+        return "auto"
+    return float(math.log(settings.action_noise_std * math.sqrt(2.0 * math.pi * math.e)))
+
+
 def build_model(settings: SB3Settings, env: VecNormalize, warm: bool,
                 n_prefill: int) -> BaseAlgorithm:
     """The SB3 algorithm of ``settings`` on ``env``; ``warm``: acting with the
@@ -136,7 +145,8 @@ def build_model(settings: SB3Settings, env: VecNormalize, warm: bool,
     if s.algorithm == "sac":
         return SAC("MlpPolicy", env, buffer_size=buffer_size, batch_size=s.batch_size,
                    learning_starts=learning_starts, train_freq=1, gradient_steps=-1,
-                   policy_kwargs={"net_arch": arch}, **common)
+                   target_entropy=sac_target_entropy(s), policy_kwargs={"net_arch": arch},
+                   **common)
     # Never more rollout steps than the budget: PPO always completes a whole rollout.
     n_steps = max(min(_PPO_STEPS_PER_ENV, s.total_timesteps // s.n_envs), _PPO_MIN_STEPS)
     return PPO("MlpPolicy", env, n_steps=n_steps,
