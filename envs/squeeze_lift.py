@@ -13,12 +13,15 @@ from gymnasium import spaces
 
 from envs.catalogue import ObjectCatalogue
 from envs.damping_probe import measure_damping
+from envs.lattice import discretize
 from envs.objects import ObjectFamily, ObjectSpec
 from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
 from envs.probes import ProbeSettings, measure_deformability, measure_friction
+from envs.render import SceneView
 from envs.rig import DEFAULT_BACKEND, RigSetup
 from envs.trial import CONTROL_MODES, TrialSettings, grasp_trial
 from envs.validation import Bounds, check_range
+from envs.video import FrameRecorder
 
 # Finite observation bounds: far beyond any object the shipped families draw.
 _WEIGHT_MAX_N = 100.0
@@ -180,6 +183,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
     | ``render_mode`` | str or None | None | "rgb_array" or "human" (PyBullet GUI) |
+    | ``record_trial`` | bool | False | with "rgb_array": ``step`` returns the trial's frames as ``info["frames"]``, (T, H, W, 3) uint8 (``envs/video.py``; ``write_video`` makes an mp4 or gif) |
     | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
     | ``trial_settings`` | TrialSettings or None | None | lift height, timing and tolerances of the grasp trial |
 
@@ -212,6 +216,7 @@ class SqueezeLiftEnv(gym.Env):
         render_mode: str | None = None,
         backend_kwargs: dict[str, Any] | None = None,
         trial_settings: TrialSettings | None = None,
+        record_trial: bool = False,
     ) -> None:
         self._init_kwargs = dict(locals())
         self._init_kwargs.pop("self")
@@ -224,6 +229,9 @@ class SqueezeLiftEnv(gym.Env):
             raise ValueError(
                 f"render_mode={render_mode!r} is unknown; allowed: {self.metadata['render_modes']}"
             )
+        if record_trial and render_mode != "rgb_array":
+            raise ValueError("record_trial=True renders the trial's frames: it needs"
+                             f" render_mode='rgb_array', not {render_mode!r}")
         if render_mode == "human" and backend != "bullet":
             raise ValueError("render_mode='human' opens PyBullet's GUI: use backend='bullet'")
         for name, value in (("max_force_n", max_force_n), ("max_travel_m", max_travel_m)):
@@ -243,6 +251,7 @@ class SqueezeLiftEnv(gym.Env):
         self.sensor_noise = float(sensor_noise)
         self.observe_friction = bool(observe_friction)
         self.render_mode = render_mode
+        self.record_trial = bool(record_trial)
         self.backend_kwargs = dict(backend_kwargs or {})
         self.trial_settings = trial_settings or TrialSettings()
         self._probe = ProbeSettings(forces_n=self.probe_forces_n)
@@ -343,7 +352,10 @@ class SqueezeLiftEnv(gym.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action={action!r} is not finite")
         command = float(action_to_command(float(a[0]), self.command_max))
-        (res,) = grasp_trial(self._backend(), self._spec, command, self.control_mode,
+        rig = self._backend()
+        recorder = FrameRecorder(rig, self.trial_settings.lift_height_m) if (
+            self.record_trial) else None
+        (res,) = grasp_trial(recorder or rig, self._spec, command, self.control_mode,
                              self.trial_settings)
         outcome, steady = res.outcome, res.steady_force_n
         info: dict[str, Any] = {
@@ -352,6 +364,8 @@ class SqueezeLiftEnv(gym.Env):
         reward, terms = grasp_reward(outcome, steady, self.reward_weights)
         info.update(outcome=outcome, command=command, steady_force_n=steady,
                     object=self._spec.to_dict(), **terms)
+        if recorder is not None:
+            info["frames"] = recorder.video()
         self._ready = False
         return self._obs.copy(), reward, True, False, info
 
@@ -361,7 +375,9 @@ class SqueezeLiftEnv(gym.Env):
         rig = self._backend()
         if self._spec is None:
             raise RuntimeError("render() needs an object: call env.reset() first")
-        return rig.render_rgb()
+        # The window of a trial's frames: around the rest shape, with the lift's headroom.
+        view = SceneView.around(discretize(self._spec).points, self.trial_settings.lift_height_m)
+        return rig.render_rgb(view=view)
 
     @property
     def command_max(self) -> float:

@@ -116,7 +116,7 @@ class AnalyticRig:
                              (hi if i & 4 else lo)[:, 2]], 1) for i in range(8)]
         return np.stack(corners, 1)
 
-    def render_rgb(self, width: int = 320, height: int = 240) -> np.ndarray:
+    def render_rgb(self, width: int = 320, height: int = 240, view=None) -> np.ndarray:
         return np.zeros((height, width, 3), dtype=np.uint8)
 
     def cache_key(self) -> str:

@@ -191,7 +191,7 @@ def test_render_rgb_is_the_side_view_of_copy_0():
     rgb = be.render_rgb(160, 120)
     assert rgb.shape == (120, 160, 3) and rgb.dtype == np.uint8
     np.testing.assert_array_equal(rgb, render_side_view(be.positions_m()[0], be.sensors(),
-                                                        160, 120))
+                                                        lat, None, 160, 120))
     assert be.render_rgb().shape == (240, 320, 3)
 
 

@@ -161,8 +161,10 @@ class GraspBackend(Protocol):
         """(B, N, 3) node (particle) positions in lattice order, m (a copy)."""
         ...
 
-    def render_rgb(self, width: int = 320, height: int = 240) -> np.ndarray:
-        """A (height, width, 3) uint8 picture of copy 0: object, palms and ground."""
+    def render_rgb(self, width: int = 320, height: int = 240, view=None) -> np.ndarray:
+        """A (height, width, 3) uint8 picture of copy 0: ground, palms and the object
+        coloured by strain, in ``view`` (an ``envs.render.SceneView``; default: around the
+        object's rest shape)."""
         ...
 
     def cache_key(self) -> str:

@@ -41,6 +41,7 @@ from envs.physics.base import (
     filter_coefficient,
     step_count,
 )
+from envs.physics.bullet_camera import render_scene
 from envs.physics.bullet_control import RigMotors, Setpoints
 from envs.physics.bullet_settings import (
     MODEL_REVISION,
@@ -55,13 +56,13 @@ from envs.physics.bullet_world import (
     PALM0,
     PALMS,
     build_world,
-    camera_image,
     check_divergence,
     silence_stdout,
 )
 from envs.physics.carry import check_inertial_load, quasi_static_shear_n
 from envs.physics.quiet import BulletClient
 from envs.physics.quiet import pybullet as p
+from envs.render import SceneView
 from envs.validation import NON_NEGATIVE, POSITIVE, Bounds, check_range
 
 __all__ = [
@@ -429,19 +430,26 @@ class BulletBackend:
         return self._read_nodes()[None]
 
     # -- rendering --------------------------------------------------------------------------
-    def _camera_image(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    def _camera_image(self, width: int, height: int,
+                      view: SceneView | None) -> tuple[np.ndarray, np.ndarray]:
         self._require_reset()
-        return camera_image(self.client, self._read_nodes(), width, height)
+        assert self._lattice is not None
+        view = view or SceneView.around(self._lattice.points, width=width, height=height)
+        return render_scene(self.client, view, self._read_nodes(), self._lattice,
+                            (self._ground, self._rig, self._soft), width, height)
 
-    def render_rgb(self, width: int = 320, height: int = 240) -> np.ndarray:
-        """An (height, width, 3) uint8 view of the object and palms (TinyRenderer, which
-        works in DIRECT mode)."""
-        return self._camera_image(width, height)[0]
+    def render_rgb(self, width: int = 320, height: int = 240,
+                   view: SceneView | None = None) -> np.ndarray:
+        """An (height, width, 3) uint8 frame of ``view`` (default: around the rest shape):
+        ground, palms and the object coloured by strain (``bullet_camera.render_scene``;
+        TinyRenderer, which works in DIRECT mode)."""
+        return self._camera_image(width, height, view)[0]
 
-    def segmentation(self, width: int = 320, height: int = 240) -> np.ndarray:
+    def segmentation(self, width: int = 320, height: int = 240,
+                     view: SceneView | None = None) -> np.ndarray:
         """(height, width) body ids seen from the ``render_rgb`` camera (-1: background);
         compare with :attr:`object_id` and :attr:`rig_id`."""
-        return self._camera_image(width, height)[1]
+        return self._camera_image(width, height, view)[1]
 
     # -- lifetime ---------------------------------------------------------------------------
     def _require_reset(self) -> None:

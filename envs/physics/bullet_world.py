@@ -1,9 +1,9 @@
-"""The PyBullet world of the rig: what reset builds, the blow-up check, the camera.
+"""The PyBullet world of the rig: what reset builds and the blow-up check.
 
 A static ground box, the object as a mass-spring soft body (the lattice's tetrahedral VTK
 export), and a fixed-base rig: a stiff prismatic lift along z carrying two flat palms on
-prismatic joints along x. Plus the blow-up check of that world and the TinyRenderer camera
-of ``render_rgb``.
+prismatic joints along x. Plus the blow-up check of that world (its camera:
+``bullet_camera.py``).
 
 Parameter mapping (ObjectSpec -> Bullet, :func:`build_soft`):
     spring_stiffness_n_per_m k  -> springElasticStiffness = k (every tet edge is one spring);
@@ -74,15 +74,6 @@ _PALM_URDF = """  <joint name="palm{i}" type="prismatic">
       <material name="palm{i}"><color rgba="0.3 0.4 0.8 1"/></material>
     </visual>
   </link>"""
-
-# Camera of render_rgb, in multiples of the object's largest extent: close enough that the
-# object fills much of the frame, with both palm faces in view.
-_CAMERA_DISTANCE_SIZES = 4.0
-_CAMERA_NEAR_SIZES = 0.1
-_CAMERA_FAR_SIZES = 40.0
-_CAMERA_YAW_DEG = 0.0  # looking along +y, between the palms (they face along x)
-_CAMERA_PITCH_DEG = -25.0
-_CAMERA_FOV_DEG = 60.0
 
 
 def _box_inertia(mass: float, a: float, b: float, c: float) -> tuple[float, float, float]:
@@ -213,38 +204,6 @@ def build_world(c: BulletClient, s: BulletSettings, lat: Lattice, dt_s: float,
     ground = build_ground(c, s)
     soft, friction = build_soft(c, s, lat, tmpdir)
     return World(ground, soft, friction, build_rig(c, s, ground, tmpdir))
-
-
-def camera_image(
-    c: BulletClient, pts: np.ndarray, width: int, height: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """(height, width, 3) uint8 RGB and (height, width) body ids (-1: background) of the
-    TinyRenderer camera (works in DIRECT mode) aimed at the nodes ``pts``."""
-    for name, v in (("width", width), ("height", height)):
-        if not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{name}={v!r} must be a positive integer of pixels")
-    target = pts.mean(axis=0)
-    size = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
-    view = c.computeViewMatrixFromYawPitchRoll(
-        cameraTargetPosition=target.tolist(),
-        distance=_CAMERA_DISTANCE_SIZES * size,
-        yaw=_CAMERA_YAW_DEG,
-        pitch=_CAMERA_PITCH_DEG,
-        roll=0.0,
-        upAxisIndex=2,
-    )
-    proj = c.computeProjectionMatrixFOV(
-        fov=_CAMERA_FOV_DEG,
-        aspect=width / height,
-        nearVal=_CAMERA_NEAR_SIZES * size,
-        farVal=_CAMERA_FAR_SIZES * size,
-    )
-    _, _, rgba, _, seg = c.getCameraImage(
-        int(width), int(height), view, proj, renderer=p.ER_TINY_RENDERER
-    )
-    rgb = np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[:, :, :3]
-    mask = np.reshape(np.asarray(seg, dtype=np.int64), (height, width))
-    return np.ascontiguousarray(rgb), mask
 
 
 def check_divergence(

@@ -67,7 +67,7 @@ from envs.physics.particle_settings import (
     same_lattice,
 )
 from envs.physics.stiffness import bottom_contact_set, spring_energy_j
-from envs.render import render_side_view
+from envs.render import SceneView, render_side_view
 from envs.validation import NON_NEGATIVE, POSITIVE, Bounds, check_choice, check_range
 
 INTEGRATORS = ("symplectic", "explicit")
@@ -425,10 +425,13 @@ class ParticleBackend:
         self._require_reset()
         return np.ascontiguousarray(self._state.vel.transpose(2, 1, 0))
 
-    def render_rgb(self, width: int = 320, height: int = 240) -> np.ndarray:
-        """(height, width, 3) uint8 side view (x-z plane) of copy 0: particles, palms and
-        ground (:func:`envs.render.render_side_view`)."""
-        return render_side_view(self.positions_m()[0], self.sensors(), width, height)
+    def render_rgb(self, width: int = 320, height: int = 240,
+                   view: SceneView | None = None) -> np.ndarray:
+        """(height, width, 3) uint8 side view (x-z plane) of copy 0: ground, palms and the
+        particles coloured by strain, in ``view`` (default: around the rest shape;
+        :func:`envs.render.render_side_view`)."""
+        return render_side_view(self.positions_m()[0], self.sensors(), self.lattice, view,
+                                width, height)
 
     def set_state(self, positions_m: np.ndarray, velocities_m_s: np.ndarray) -> None:
         """Overwrite the particle state with (B, N, 3) or (N, 3) arrays; contacts restart.
