@@ -1,15 +1,20 @@
 """How fast the PyBullet backend runs: steps per second, a grasp trial, an oracle label.
 
-    python benchmarks/bench_bullet.py [--damping 0.0] [--no-oracle] [--out results/bench_bullet.txt]
+    python benchmarks/bench_bullet.py [--damping 0.0] [--no-oracle] [--repeats 3]
+        [--out results/bench_bullet.txt]
 
 A 4 cm, 0.1 kg cube with k = 500 N/m on 3x3x3, 4x4x4 and 5x5x5 lattices (alpha = 20, 13.3
 and 10 mm). For each: the default timestep and its r = dt sqrt(k/m_node); steps per second
 resting on the ground and squeezed at 2 N (one 0.3 s stretch each, after 0.3 s to settle);
-the wall time of one ``grasp_trial`` at twice the Coulomb force, and of one
-``min_grasp_force`` label (with its number of trials). Single process, wall-clock seconds;
-other load on the machine shows up in the numbers. Two sensing columns: the resting weight
-reset() reads against m g, and the filtered palm force over the last 0.1 s of the 2 N
-squeeze (after the timed stretch) against the command (relative errors).
+the wall time of one ``grasp_trial`` at twice the Coulomb force (a success), of one at
+``DROP_FORCE_FACTOR`` times it (a drop), and of one ``min_grasp_force`` label (with its
+number of trials). The drop and the label run with the trial's early exit off ("full",
+every phase to its end: before) and on ("early": after), alternating, ``--repeats``
+times each; the table gives medians. Single process, wall-clock seconds; other load on
+the machine shows up in the numbers, which is why before and after alternate. Two sensing
+columns: the resting weight reset() reads against m g, and the filtered palm force over
+the last 0.1 s of the 2 N squeeze (after the timed stretch) against the command (relative
+errors).
 """
 
 from __future__ import annotations
@@ -17,7 +22,9 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +45,8 @@ TIMED_S = 0.3
 FORCE_WINDOW_S = 0.1
 # The grasp trial squeezes with this multiple of the rigid Coulomb estimate: a success.
 TRIAL_FORCE_FACTOR = 2.0
+# ... and with this one: a drop, which the early exit ends as soon as it is decided.
+DROP_FORCE_FACTOR = 0.3
 
 
 def _steps_per_s(backend: BulletBackend, duration_s: float) -> float:
@@ -47,10 +56,21 @@ def _steps_per_s(backend: BulletBackend, duration_s: float) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def _timed(times: dict[str, list[float]], key: str, fn: Callable[..., Any], *args: Any,
+           **kwargs: Any) -> Any:
+    """``fn(*args, **kwargs)``, its wall time appended to ``times[key]``."""
+    t0 = time.perf_counter()
+    out = fn(*args, **kwargs)
+    times.setdefault(key, []).append(time.perf_counter() - t0)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--damping", type=float, default=0.0, help="spring damping, N s/m")
     parser.add_argument("--no-oracle", action="store_true", help="skip the oracle column")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="timed runs of each trial and label, per early-exit setting")
     parser.add_argument("--out", type=Path, default=None, help="also write the table here")
     args = parser.parse_args()
 
@@ -64,7 +84,8 @@ def main() -> None:
     header = (
         f"{'lattice':<8} {'nodes':>5} {'dt ms':>6} {'r':>5} {'rest st/s':>9} "
         f"{'squeeze st/s':>12} {'W err':>7} {'F err':>7} {'trial s':>7} {'trial sim s':>11} "
-        f"{'oracle s':>8} {'trials':>6}"
+        f"{'drop s full':>11} {'drop s early':>12} {'drop sim s':>10} "
+        f"{'label s full':>12} {'label s early':>13} {'trials':>6}"
     )
     rows = [header, "-" * len(header)]
     for alpha in ALPHAS_M:
@@ -80,22 +101,29 @@ def main() -> None:
             squeeze_rate = _steps_per_s(backend, TIMED_S)
             held = [backend.advance(FORCE_WINDOW_S / 10).palm_force_n.mean() for _ in range(10)]
             force_err = float(np.mean(held)) / SQUEEZE_N - 1.0
-            force = TRIAL_FORCE_FACTOR * coulomb_force_n(spec.friction, mass_kg=spec.mass_kg)
-            t0 = time.perf_counter()
-            outcome = grasp_trial(backend, spec, force, lattice=lat)[0]
-            trial_s = time.perf_counter() - t0
-            oracle_s, trials = math.nan, 0
-            if not args.no_oracle:
-                t0 = time.perf_counter()
-                label = min_grasp_force(backend, spec, lattice=lat)
-                oracle_s, trials = time.perf_counter() - t0, len(label.trials)
+            fc = coulomb_force_n(spec.friction, mass_kg=spec.mass_kg)
+            times: dict[str, list[float]] = {}
+            for _ in range(args.repeats):
+                outcome = _timed(times, "trial", grasp_trial, backend, spec,
+                                 TRIAL_FORCE_FACTOR * fc, lattice=lat)[0]
+                for early in (False, True):
+                    drop = _timed(times, f"drop {early}", grasp_trial, backend, spec,
+                                  DROP_FORCE_FACTOR * fc, lattice=lat, early_exit=early)[0]
+                    if not args.no_oracle:
+                        label = _timed(times, f"label {early}", min_grasp_force, backend, spec,
+                                       lattice=lat, early_exit=early)
+            med = {k: float(np.median(v)) for k, v in times.items()}
+            trials = 0 if args.no_oracle else len(label.trials)
         n = round(2 * SIDE_M / (2 * alpha)) + 1
         rows.append(
             f"{f'{n}x{n}x{n}':<8} {lat.num_particles:>5} {backend.dt_s * 1e3:>6.3f} {r:>5.2f} "
             f"{rest_rate:>9.0f} {squeeze_rate:>12.0f} {weight_err:>+7.2%} {force_err:>+7.2%} "
-            f"{trial_s:>7.2f} "
-            f"{outcome.sim_time_s:>11.2f} {oracle_s:>8.1f} {trials:>6}"
+            f"{med['trial']:>7.2f} {outcome.sim_time_s:>11.2f} "
+            f"{med['drop False']:>11.2f} {med['drop True']:>12.2f} {drop.sim_time_s:>10.2f} "
+            f"{med.get('label False', math.nan):>12.1f} {med.get('label True', math.nan):>13.1f}"
+            f" {trials:>6}"
         )
+        assert outcome.success and drop.dropped, (outcome.outcome, drop.outcome)
     text = "\n".join(rows)
     print(text)
     if args.out is not None:

@@ -119,7 +119,7 @@ def coulomb_force_n(
 
 def _run_batch(backend: GraspBackend, spec: ObjectSpec, forces: list[float],
                trial: TrialSettings, lattice: Lattice | None,
-               control_mode: str = "force") -> list[GraspOutcome]:
+               control_mode: str = "force", early_exit: bool = True) -> list[GraspOutcome]:
     """Try ``forces`` in passes of ``batch_size``; a diverged pass is retried force by force
     (every copy the same force), so one unstable copy cannot spoil the others."""
     out: list[GraspOutcome] = []
@@ -127,9 +127,10 @@ def _run_batch(backend: GraspBackend, spec: ObjectSpec, forces: list[float],
     for start in range(0, len(forces), b):
         chunk = forces[start : start + b]
         padded = chunk + [chunk[-1]] * (b - len(chunk))
-        res = grasp_trial(backend, spec, np.asarray(padded), control_mode, trial, lattice)
+        res = grasp_trial(backend, spec, np.asarray(padded), control_mode, trial, lattice,
+                          early_exit)
         if b > 1 and any(r.diverged for r in res):
-            res = [grasp_trial(backend, spec, f, control_mode, trial, lattice)[0]
+            res = [grasp_trial(backend, spec, f, control_mode, trial, lattice, early_exit)[0]
                    for f in chunk]
         out.extend(res[: len(chunk)])
     return out
@@ -157,6 +158,7 @@ def min_grasp_force(
     lattice: Lattice | None = None,
     control_mode: str = "force",
     start: float | None = None,
+    early_exit: bool = True,
 ) -> OracleResult:
     """The paper's iterative lifting: the smallest squeeze force that lifts ``spec``, and the
     window above it (module docstring). A batched backend tries ``batch_size`` forces per
@@ -164,7 +166,8 @@ def min_grasp_force(
 
     ``control_mode="displacement"`` searches the palm travel (m) the same way, from ``start``
     (required there: e.g. the Coulomb force over the measured D) up to ``max_travel_m``; the
-    result's ``force_n`` is then the smallest travel that lifted it."""
+    result's ``force_n`` is then the smallest travel that lifted it. ``early_exit`` is
+    :func:`envs.trial.grasp_trial`'s (off: every trial runs to its end; for benchmarks)."""
     trial = trial or TrialSettings()
     cfg = settings or OracleSettings()
     if tol is not None:
@@ -182,7 +185,7 @@ def min_grasp_force(
     trials: list[GraspOutcome] = []
 
     def run(forces: list[float]) -> list[GraspOutcome]:
-        res = _run_batch(backend, spec, forces, trial, lattice, control_mode)
+        res = _run_batch(backend, spec, forces, trial, lattice, control_mode, early_exit)
         trials.extend(res)
         return res
 

@@ -176,12 +176,16 @@ def grasp_trial(
     control_mode: str = "force",
     settings: TrialSettings | None = None,
     lattice: Lattice | None = None,
+    early_exit: bool = True,
 ) -> list[GraspOutcome]:
     """Squeeze with ``command`` (N, or m of palm travel), lift by h, hold; judge the outcome.
 
     Returns one outcome per batch copy (``command`` may give one value per copy), judged as
     the module docstring's table says. A divergence ends the pass: every copy of it is
     ``diverged`` (a batched caller retries a copy alone to tell which one blew up).
+    ``early_exit=False`` runs every phase to its end even when every copy is decided (for
+    benchmarks and tests): the outcomes are the same, all but ``wall_time_s``, unless the
+    pass diverges after every copy was decided.
     """
     if control_mode not in CONTROL_MODES:
         raise ValueError(f"control_mode={control_mode!r} is unknown; allowed: {CONTROL_MODES}")
@@ -192,7 +196,8 @@ def grasp_trial(
         raise ValueError(f"command={command!r} must be finite and >= 0")
     wall0 = time.perf_counter()
     try:
-        return _squeeze_lift_hold(backend, spec, cmd, control_mode, cfg, lattice, wall0)
+        return _squeeze_lift_hold(backend, spec, cmd, control_mode, cfg, lattice, wall0,
+                                  early_exit)
     except SimulationDiverged as exc:
         wall = (time.perf_counter() - wall0) / b
         return [GraspOutcome("diverged", float(c), control_mode, math.nan, math.nan, 0.0,
@@ -219,7 +224,7 @@ class _Last:
 
 def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
                        control_mode: str, cfg: TrialSettings, lattice: Lattice | None,
-                       wall0: float) -> list[GraspOutcome]:
+                       wall0: float, early_exit: bool = True) -> list[GraspOutcome]:
     b = backend.batch_size
     rest = backend.reset(spec, lattice)
     rest_pts = backend.positions_m()
@@ -255,7 +260,7 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
     lost = np.zeros(b, dtype=bool)
     drop_trail = (1.0 - cfg.drop_fraction) * cfg.lift_height_m + cfg.slip_tolerance_m
     end, trail = before, np.zeros(b)
-    if not decided.all():
+    if not (early_exit and decided.all()):
         backend.lift_to(before.lift_z_m + cfg.lift_height_m, cfg.lift_duration_s)
         phases = [cfg.lift_duration_s] * cfg.samples + [cfg.hold_s] * (
             cfg.samples if cfg.hold_s > 0 else 0)
@@ -269,7 +274,7 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
                                    held_strain)
             at.record(open_, len(strains), end.lowest_z_m - before.lowest_z_m, trail, end.time_s)
             decided |= (held_strain > spec.strain_limit) | (trail > drop_trail)
-            if decided.all():
+            if early_exit and decided.all():
                 break
     strain = np.array(strains)  # (R, B), one row per reading, squeezed then lifted
     rows = np.arange(len(strains))[:, None] < at.readings[None, :]
