@@ -196,6 +196,9 @@ class SqueezeLiftEnv(gym.Env):
       (it was counted as "crushed"), and "crushed" needs the strain limit exceeded while
       the object is held (a drop that let the palms close on it was "crushed"); info gains
       ``held_strain`` and always carries ``error``.
+    * v0, revised (reward, observation and outcomes unchanged): ``render`` frames a fixed
+      window (ground, both palms, the whole object, the lift's headroom), the object
+      coloured by strain; ``record_trial`` returns the trial's frames in ``info``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
