@@ -10,8 +10,10 @@ the wall time of one ``grasp_trial`` at twice the Coulomb force (a success), of 
 ``DROP_FORCE_FACTOR`` times it (a drop), and of one ``min_grasp_force`` label (with its
 number of trials). The drop and the label run with the trial's early exit off ("full",
 every phase to its end: before) and on ("early": after), alternating, ``--repeats``
-times each; the table gives medians. Single process, wall-clock seconds; other load on
-the machine shows up in the numbers, which is why before and after alternate. Two sensing
+times each; the table gives medians. Single process; the trial and label columns are
+this process's CPU time by default, the steps per second too (``--clock wall`` for wall
+time): other load on the
+machine inflates wall time most, and before and after alternate so that it hits both. Two sensing
 columns: the resting weight reset() reads against m g, and the filtered palm force over
 the last 0.1 s of the 2 N squeeze (after the timed stretch) against the command (relative
 errors).
@@ -49,19 +51,22 @@ TRIAL_FORCE_FACTOR = 2.0
 DROP_FORCE_FACTOR = 0.3
 
 
-def _steps_per_s(backend: BulletBackend, duration_s: float) -> float:
+def _steps_per_s(backend: BulletBackend, duration_s: float, clock: Callable[[], float]) -> float:
     steps = step_count(duration_s, backend.dt_s)
-    t0 = time.perf_counter()
+    t0 = clock()
     backend.advance(duration_s)
-    return steps / (time.perf_counter() - t0)
+    return steps / (clock() - t0)
 
 
-def _timed(times: dict[str, list[float]], key: str, fn: Callable[..., Any], *args: Any,
-           **kwargs: Any) -> Any:
-    """``fn(*args, **kwargs)``, its wall time appended to ``times[key]``."""
-    t0 = time.perf_counter()
+CLOCKS = {"process": time.process_time, "wall": time.perf_counter}
+
+
+def _timed(times: dict[str, list[float]], key: str, clock: Callable[[], float],
+           fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    """``fn(*args, **kwargs)``, its duration on ``clock`` appended to ``times[key]``."""
+    t0 = clock()
     out = fn(*args, **kwargs)
-    times.setdefault(key, []).append(time.perf_counter() - t0)
+    times.setdefault(key, []).append(clock() - t0)
     return out
 
 
@@ -71,6 +76,10 @@ def main() -> None:
     parser.add_argument("--no-oracle", action="store_true", help="skip the oracle column")
     parser.add_argument("--repeats", type=int, default=3,
                         help="timed runs of each trial and label, per early-exit setting")
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="process",
+                        help="what the trial and label columns time: this process's CPU"
+                        " time (default: steadier on a shared machine; Bullet runs on one"
+                        " thread) or wall time")
     parser.add_argument("--out", type=Path, default=None, help="also write the table here")
     args = parser.parse_args()
 
@@ -88,29 +97,31 @@ def main() -> None:
         f"{'label s full':>12} {'label s early':>13} {'trials':>6}"
     )
     rows = [header, "-" * len(header)]
+    clock = CLOCKS[args.clock]
     for alpha in ALPHAS_M:
         lat = discretize(spec, alpha_m=alpha)
         with BulletBackend() as backend:
             rest = backend.reset(spec, lat)
             weight_err = rest.ground_force_n[0] / (MASS_KG * GRAVITY_M_S2) - 1.0
             r = backend.dt_s * math.sqrt(lat.spring_stiffness_n_per_m / lat.particle_mass_kg)
-            rest_rate = _steps_per_s(backend, TIMED_S)
+            rest_rate = _steps_per_s(backend, TIMED_S, clock)
             backend.open_palms(float(rest.bbox_max_m[0, 0] - rest.bbox_min_m[0, 0]))
             backend.squeeze_force(SQUEEZE_N, RAMP_S)
             backend.advance(SETTLE_S)
-            squeeze_rate = _steps_per_s(backend, TIMED_S)
+            squeeze_rate = _steps_per_s(backend, TIMED_S, clock)
             held = [backend.advance(FORCE_WINDOW_S / 10).palm_force_n.mean() for _ in range(10)]
             force_err = float(np.mean(held)) / SQUEEZE_N - 1.0
             fc = coulomb_force_n(spec.friction, mass_kg=spec.mass_kg)
             times: dict[str, list[float]] = {}
             for _ in range(args.repeats):
-                outcome = _timed(times, "trial", grasp_trial, backend, spec,
+                outcome = _timed(times, "trial", clock, grasp_trial, backend, spec,
                                  TRIAL_FORCE_FACTOR * fc, lattice=lat)[0]
                 for early in (False, True):
-                    drop = _timed(times, f"drop {early}", grasp_trial, backend, spec,
+                    drop = _timed(times, f"drop {early}", clock, grasp_trial, backend, spec,
                                   DROP_FORCE_FACTOR * fc, lattice=lat, early_exit=early)[0]
                     if not args.no_oracle:
-                        label = _timed(times, f"label {early}", min_grasp_force, backend, spec,
+                        label = _timed(times, f"label {early}", clock,
+                                       min_grasp_force, backend, spec,
                                        lattice=lat, early_exit=early)
             med = {k: float(np.median(v)) for k, v in times.items()}
             trials = 0 if args.no_oracle else len(label.trials)
@@ -124,6 +135,8 @@ def main() -> None:
             f" {trials:>6}"
         )
         assert outcome.success and drop.dropped, (outcome.outcome, drop.outcome)
+    rows.append(f"{args.clock} time; trial, drop and label columns: medians of {args.repeats}"
+                " runs, s")
     text = "\n".join(rows)
     print(text)
     if args.out is not None:
