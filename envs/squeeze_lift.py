@@ -14,13 +14,16 @@ from gymnasium import spaces
 
 from envs.catalogue import ObjectCatalogue, family_friction
 from envs.damping_probe import measure_damping
+from envs.lattice import discretize
 from envs.objects import ObjectFamily, ObjectSpec
 from envs.oracle import MIN_FRICTION, coulomb_force_n
 from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
 from envs.probes import ProbeSettings, measure_deformability, measure_friction
+from envs.render import SceneView
 from envs.rig import DEFAULT_BACKEND, RigSetup
 from envs.trial import CONTROL_MODES, TrialSettings, grasp_trial
 from envs.validation import Bounds, check_range
+from envs.video import FrameRecorder
 
 # Finite observation bounds: far beyond any object the shipped families draw.
 _WEIGHT_MAX_N = 100.0
@@ -231,6 +234,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
     | ``render_mode`` | str or None | None | "rgb_array" or "human" (PyBullet GUI) |
+    | ``record_trial`` | bool | False | with "rgb_array": ``step`` returns the trial's frames as ``info["frames"]``, (T, H, W, 3) uint8 (``envs/video.py``; ``write_video`` makes an mp4 or gif) |
     | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
     | ``trial_settings`` | TrialSettings or None | None | lift height, timing and tolerances of the grasp trial |
 
@@ -243,6 +247,9 @@ class SqueezeLiftEnv(gym.Env):
       (it was counted as "crushed"), and "crushed" needs the strain limit exceeded while
       the object is held (a drop that let the palms close on it was "crushed"); info gains
       ``held_strain`` and always carries ``error``.
+    * v0, revised (reward, observation and outcomes unchanged): ``render`` frames a fixed
+      window (ground, both palms, the whole object, the lift's headroom), the object
+      coloured by strain; ``record_trial`` returns the trial's frames in ``info``.
     * v1: the force cost is relative to the object's Coulomb force
       (``force_reference="coulomb"``, ``force_cost`` 1.0); observation, action and episode
       unchanged; info gains ``force_reference_n``.
@@ -267,6 +274,7 @@ class SqueezeLiftEnv(gym.Env):
         render_mode: str | None = None,
         backend_kwargs: dict[str, Any] | None = None,
         trial_settings: TrialSettings | None = None,
+        record_trial: bool = False,
     ) -> None:
         self._init_kwargs = dict(locals())
         self._init_kwargs.pop("self")
@@ -279,6 +287,9 @@ class SqueezeLiftEnv(gym.Env):
             raise ValueError(
                 f"render_mode={render_mode!r} is unknown; allowed: {self.metadata['render_modes']}"
             )
+        if record_trial and render_mode != "rgb_array":
+            raise ValueError("record_trial=True renders the trial's frames: it needs"
+                             f" render_mode='rgb_array', not {render_mode!r}")
         if render_mode == "human" and backend != "bullet":
             raise ValueError("render_mode='human' opens PyBullet's GUI: use backend='bullet'")
         for name, value in (("max_force_n", max_force_n), ("max_travel_m", max_travel_m)):
@@ -299,6 +310,7 @@ class SqueezeLiftEnv(gym.Env):
         self.sensor_noise = float(sensor_noise)
         self.observe_friction = bool(observe_friction)
         self.render_mode = render_mode
+        self.record_trial = bool(record_trial)
         self.backend_kwargs = dict(backend_kwargs or {})
         self.trial_settings = trial_settings or TrialSettings()
         self._probe = ProbeSettings(forces_n=self.probe_forces_n)
@@ -403,7 +415,10 @@ class SqueezeLiftEnv(gym.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action={action!r} is not finite")
         command = float(action_to_command(float(a[0]), self.command_max))
-        (res,) = grasp_trial(self._backend(), self._spec, command, self.control_mode,
+        rig = self._backend()
+        recorder = FrameRecorder(rig, self.trial_settings.lift_height_m) if (
+            self.record_trial) else None
+        (res,) = grasp_trial(recorder or rig, self._spec, command, self.control_mode,
                              self.trial_settings)
         outcome, steady = res.outcome, res.steady_force_n
         info: dict[str, Any] = {
@@ -413,6 +428,8 @@ class SqueezeLiftEnv(gym.Env):
         info.update(outcome=outcome, command=command, steady_force_n=steady,
                     force_reference_n=self.reward_weights.reference_n(self._obs),
                     object=self._spec.to_dict(), **terms)
+        if recorder is not None:
+            info["frames"] = recorder.video()
         self._ready = False
         return self._obs.copy(), reward, True, False, info
 
@@ -422,7 +439,9 @@ class SqueezeLiftEnv(gym.Env):
         rig = self._backend()
         if self._spec is None:
             raise RuntimeError("render() needs an object: call env.reset() first")
-        return rig.render_rgb()
+        # The window of a trial's frames: around the rest shape, with the lift's headroom.
+        view = SceneView.around(discretize(self._spec).points, self.trial_settings.lift_height_m)
+        return rig.render_rgb(view=view)
 
     @property
     def command_max(self) -> float:
