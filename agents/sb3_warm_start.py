@@ -33,8 +33,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.sb3_envs import ActionMap, log_features
 from envs.oracle_labels import OracleLabel
+from envs.reward import RewardWeights, grasp_reward
 from envs.rig import RigSetup
-from envs.squeeze_lift import RewardWeights, grasp_reward
 from envs.trial import grasp_trial
 
 if TYPE_CHECKING:

@@ -21,7 +21,7 @@ from agents.learning_table import TableSettings
 from agents.sb3_settings import SB3Settings
 from envs.oracle import OracleSettings
 from envs.probes import ProbeSettings
-from envs.squeeze_lift import FORCE_REFERENCES
+from envs.reward import FORCE_REFERENCES
 from envs.trial import TrialSettings
 from envs.validation import Bounds, check_choice, check_range
 

@@ -13,14 +13,9 @@ from envs.objects import ObjectSpec
 from envs.oracle import OracleSettings
 from envs.oracle_labels import LabelJob, label_cache_key, label_one
 from envs.probes import ProbeSettings
+from envs.reward import RewardWeights, grasp_reward
 from envs.rig import RigSetup
-from envs.squeeze_lift import (
-    RewardWeights,
-    SqueezeLiftEnv,
-    action_to_command,
-    command_to_action,
-    grasp_reward,
-)
+from envs.squeeze_lift import SqueezeLiftEnv, action_to_command, command_to_action
 from envs.trial import TrialSettings
 
 SPEC = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, friction=0.6)

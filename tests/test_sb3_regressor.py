@@ -29,14 +29,9 @@ from agents.sb3_warm_start import prefill_transitions, relative_loss
 from envs.objects import ObjectSpec
 from envs.oracle import OracleSettings, coulomb_force_n
 from envs.oracle_labels import OracleLabel, label_objects
+from envs.reward import RewardWeights, grasp_reward
 from envs.rig import SimulationDiverged
-from envs.squeeze_lift import (
-    RewardWeights,
-    SqueezeLiftEnv,
-    action_to_command,
-    command_to_action,
-    grasp_reward,
-)
+from envs.squeeze_lift import SqueezeLiftEnv, action_to_command, command_to_action
 from envs.trial import GraspOutcome, TrialSettings
 
 # Heavy-ish, soft-ish small boxes: few lattice nodes and a large stable time step.
