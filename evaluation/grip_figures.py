@@ -10,7 +10,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -120,22 +122,58 @@ def write_report(results: dict[str, Any], out: Path) -> None:
     (out / "report.md").write_text(report_markdown(results))
 
 
-
 BLOCK_START = "<!-- grip_force:results -->"
 BLOCK_END = "<!-- /grip_force:results -->"
+RESULTS_PATH = Path("docs/grip_force_results.json")
+FIGURE_DIR = Path("docs/grip_force")
+"""Where ``publish`` draws the figures of the published results file."""
+DOCS = (Path("docs/grip_force.md"), Path("README.md"))
+"""The documents whose grip_force:results block ``publish`` fills."""
+FIGURES = (("force vs time", "force_vs_time.png"), ("load vs grip", "load_vs_grip.png"),
+           ("slip events", "slip_events.png"))
 
 
-def publish(results_path: Path, doc_path: Path) -> None:
-    """Rewrite the block between the markers of ``doc_path`` from ``results_path``."""
-    import json
-
-    results = json.loads(Path(results_path).read_text())
+def block_body(results: dict[str, Any], doc_path: Path,
+               figure_dir: Path | None = None) -> str:
+    """The block's text for ``doc_path``: the report without its title, then the figure
+    links relative to ``doc_path``'s folder (none when ``figure_dir`` is None)."""
     body = report_markdown(results).split("\n", 2)[2]  # drop the report's own title
     body = body.split("![force vs time]")[0].rstrip()
-    text = Path(doc_path).read_text()
+    if figure_dir is not None:
+        rel = Path(os.path.relpath(figure_dir, Path(doc_path).parent)).as_posix()
+        body += "\n\n" + "\n\n".join(f"![{alt}]({rel}/{name})" for alt, name in FIGURES)
+    return body
+
+
+def render(text: str, results: dict[str, Any], doc_path: Path,
+           figure_dir: Path | None = None) -> str:
+    """``text`` with its one block between the markers rewritten from ``results``."""
+    if text.count(BLOCK_START) != 1 or text.count(BLOCK_END) != 1:
+        raise ValueError(f"{doc_path} needs exactly one {BLOCK_START} ... {BLOCK_END} block")
     head, rest = text.split(BLOCK_START)
     _, tail = rest.split(BLOCK_END)
-    Path(doc_path).write_text(f"{head}{BLOCK_START}\n{body}\n{BLOCK_END}{tail}")
+    return f"{head}{BLOCK_START}\n{block_body(results, doc_path, figure_dir)}\n{BLOCK_END}{tail}"
 
 
-__all__ = ["publish", "report_markdown", "results_table", "write_report"]
+def publish(results_path: Path, *doc_paths: Path, figure_dir: Path | None = None) -> None:
+    """Rewrite the block of every ``doc_paths`` from ``results_path``; with ``figure_dir``,
+    draw the figures there from the same file and link them from each block."""
+    results = json.loads(Path(results_path).read_text())
+    if figure_dir is not None:
+        Path(figure_dir).mkdir(parents=True, exist_ok=True)
+        write_figures(results, Path(figure_dir))
+    for doc in doc_paths:
+        Path(doc).write_text(render(Path(doc).read_text(), results, Path(doc), figure_dir))
+
+
+def main() -> int:
+    """``python -m evaluation.grip_figures``: publish the results file into both docs."""
+    publish(RESULTS_PATH, *DOCS, figure_dir=FIGURE_DIR)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
+
+__all__ = ["block_body", "publish", "render", "report_markdown", "results_table", "write_report"]

@@ -2,11 +2,24 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import pytest
 
-from evaluation.grip_figures import BLOCK_END, BLOCK_START, publish, results_table
+from evaluation.grip_figures import (
+    BLOCK_END,
+    BLOCK_START,
+    DOCS,
+    FIGURE_DIR,
+    FIGURES,
+    RESULTS_PATH,
+    block_body,
+    publish,
+    render,
+    results_table,
+)
 from evaluation.grip_force_eval import summarize, targets
 
 
@@ -45,16 +58,18 @@ def test_results_table_has_a_row_per_controller_and_dashes_for_nan(tmp_path):
     assert lines[3].startswith("| b | 100.0% | 0 |") and "| 1.20 |" in lines[3]
 
 
-def test_publish_rewrites_only_the_block(tmp_path):
-    import json
+def _tiny_results() -> dict:
+    return {"provenance": {"commit": "abc", "dirty": False, "command": "python x"},
+            "config": {"test_family": "unseen", "backend": "particles",
+                       "train_family": "train",
+                       "rl": {"algorithms": ["SAC"], "total_timesteps": 5, "bc_episodes": 1}},
+            "summary": {"slip_reflex": summarize([row("success", 1.4)])},
+            "targets": {}, "table_entries": 3,
+            "timings": {"labels_s": 1, "train_s": 2, "evaluate_s": 3, "total_s": 6}}
 
-    results = {"provenance": {"commit": "abc", "dirty": False, "command": "python x"},
-               "config": {"test_family": "unseen", "backend": "particles",
-                          "train_family": "train",
-                          "rl": {"algorithms": ["SAC"], "total_timesteps": 5, "bc_episodes": 1}},
-               "summary": {"slip_reflex": summarize([row("success", 1.4)])},
-               "targets": {}, "table_entries": 3,
-               "timings": {"labels_s": 1, "train_s": 2, "evaluate_s": 3, "total_s": 6}}
+
+def test_publish_rewrites_only_the_block(tmp_path):
+    results = _tiny_results()
     path = tmp_path / "results.json"
     path.write_text(json.dumps(results))
     doc = tmp_path / "doc.md"
@@ -63,3 +78,29 @@ def test_publish_rewrites_only_the_block(tmp_path):
     text = doc.read_text()
     assert text.startswith("before\n") and text.endswith(f"{BLOCK_END}\nafter\n")
     assert "old" not in text and "| slip_reflex | 100.0% |" in text and "`abc`" in text
+
+
+def test_figure_links_are_relative_to_each_document():
+    results = _tiny_results()
+    readme = block_body(results, Path("README.md"), FIGURE_DIR)
+    doc = block_body(results, Path("docs/grip_force.md"), FIGURE_DIR)
+    for _, name in FIGURES:
+        assert f"](docs/grip_force/{name})" in readme and f"](grip_force/{name})" in doc
+    assert "![" not in block_body(results, Path("README.md"))
+
+
+def test_a_document_without_exactly_one_block_is_an_error():
+    with pytest.raises(ValueError, match="exactly one"):
+        render("no block here\n", _tiny_results(), Path("x.md"))
+
+
+def test_published_blocks_match_the_results_file():
+    """README's and docs/grip_force.md's blocks are what publish makes of the results file,
+    and the figures they link exist: python -m evaluation.grip_figures rewrites them."""
+    root = Path(__file__).resolve().parents[1]
+    results = json.loads((root / RESULTS_PATH).read_text())
+    for doc in DOCS:
+        text = (root / doc).read_text()
+        assert render(text, results, doc, FIGURE_DIR) == text, f"stale block in {doc}"
+    for _, name in FIGURES:
+        assert (root / FIGURE_DIR / name).is_file()
