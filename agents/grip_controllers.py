@@ -95,21 +95,24 @@ class ReflexSettings:
     """Slip speed that triggers the reflex, m/s."""
     load_sensed_n: float = 0.5
     """Feed-forward until the sensed shear carries this fraction of the weight."""
+    feed_forward_scale: float = 1.0
+    """The feed-forward force through squeeze and lift, as a multiple of the table's."""
 
     def __post_init__(self) -> None:
         validate_fields(self, {"grip_load_ratio": Bounds(1.0, 10.0),
                                "friction": Bounds(0.0, 10.0, low_inclusive=False),
                                "gain": NON_NEGATIVE, "decay_s": POSITIVE,
-                               "slip_speed_m_s": POSITIVE, "load_sensed_n": Bounds(0.0, 1.0)})
+                               "slip_speed_m_s": POSITIVE, "load_sensed_n": Bounds(0.0, 1.0),
+                               "feed_forward_scale": Bounds(0.0, 10.0)})
 
 
 class SlipReflex:
     """Table feed-forward, then grip = ratio x shear / mu plus a decaying slip reflex.
 
     Before the palms carry the object (summed shear below ``load_sensed_n`` x W) the
-    command is the table's force. Once carried, each palm needs at least its shear / mu
+    command is ``feed_forward_scale`` x the table's force. Once carried, each palm needs at least its shear / mu
     to stick; the command is ``grip_load_ratio`` x the larger palm's need, never below
-    the table's force during the lift (its feed-forward covers the lift's acceleration).
+    the feed-forward during the lift (it covers the lift's acceleration).
     A slip event (either palm's slip speed above ``slip_speed_m_s``) adds ``gain`` x W / (2
     mu) to a boost that decays exponentially with ``decay_s``.
     """
@@ -139,7 +142,7 @@ class SlipReflex:
             self.boost_n += s.gain * reference
         shear = max(n(obs, "shear_0_n"), n(obs, "shear_1_n"))
         carried = n(obs, "shear_0_n") + n(obs, "shear_1_n") >= s.load_sensed_n * self.weight_n
-        feed_forward = self.table.force_n
+        feed_forward = s.feed_forward_scale * self.table.force_n
         if not carried or n(obs, "phase_lift") > 0 or n(obs, "phase_squeeze") > 0:
             base = max(feed_forward, s.grip_load_ratio * shear / s.friction)
         else:

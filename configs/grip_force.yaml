@@ -10,10 +10,15 @@ test_seed: 7
 episode_seed: 1000         # episode i: seed episode_seed + i, the same for every controller
 oracle_batch_size: 8
 reflex:
-  grip_load_ratio: 1.5     # grip = ratio x shear / mu once the load is carried
+  # grip_load_ratio, gain, decay_s and feed_forward_scale were chosen by
+  # benchmarks/bench_grip_reflex.py on 16 TRAIN-family objects (seed 300, not the table's
+  # 24 and never the unseen test objects), by the rule fixed before it ran: the highest
+  # share held, then the least median grip / min (90 settings; docs/grip_force.md).
+  grip_load_ratio: 1.1     # grip = ratio x shear / mu once the load is carried
   friction: 0.6            # the families' documented friction
-  gain: 1.0                # slip event: + gain x W / (2 mu), decaying
-  decay_s: 0.2
+  gain: 0.5                # slip event: + gain x W / (2 mu), decaying
+  decay_s: 0.4
+  feed_forward_scale: 1.0  # x the table's force through squeeze and lift
   slip_speed_m_s: 0.01
 rl:
   algorithms: [PPO, SAC, TD3]

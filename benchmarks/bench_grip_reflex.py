@@ -1,0 +1,87 @@
+"""Sweep of the slip reflex's settings on TRAIN-family objects (never the unseen test ones).
+
+    python benchmarks/bench_grip_reflex.py [--config configs/grip_force.yaml] [--objects 16]
+
+The table is the experiment's own (the config's ``train_objects`` oracle labels). The sweep
+objects are a second draw of the train family (``--seed``, not the config's
+``train_seed``), so the reflex's feed-forward meets objects the table has not labelled, as
+on the test; their episodes use seeds from ``SWEEP_EPISODE_SEED`` on, apart from the
+test's (``episode_seed``) and the SB3 training's. Every setting meets the same objects and
+the same disturbances.
+
+The rule, fixed before the sweep ran: the highest share held, then the least median grip /
+min (over the held episodes). The table prints the settings in that order; the first row
+is the choice.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from tqdm import tqdm
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.grip_controllers import SlipReflex, TableForce  # noqa: E402
+from envs.grip_force import GripForceEnv  # noqa: E402
+from evaluation.grip_config import load_grip_config  # noqa: E402
+from evaluation.grip_force_eval import build_table, draw_specs, run_episode, summarize  # noqa: E402
+
+SWEEP_EPISODE_SEED = 20_000_000
+GRID = {"grip_load_ratio": (1.05, 1.1, 1.2, 1.3, 1.5),
+        "gain": (0.25, 0.5, 1.0),
+        "decay_s": (0.1, 0.2, 0.4),
+        "feed_forward_scale": (0.9, 1.0)}
+
+
+def rank_key(summary: dict) -> tuple[float, float]:
+    """The rule: highest share held, then least median grip / min."""
+    return (-summary["success_rate"], summary["median_grip_over_min"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="configs/grip_force.yaml")
+    ap.add_argument("--objects", type=int, default=16)
+    ap.add_argument("--seed", type=int, default=300)
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    cfg = load_grip_config(args.config)
+    progress = not args.no_progress
+    t0 = time.perf_counter()
+    table = build_table(cfg, draw_specs(cfg.train_family, cfg.train_objects, cfg.train_seed),
+                        progress)
+    specs = draw_specs(cfg.train_family, args.objects, args.seed)
+    env = GripForceEnv(backend=cfg.backend, object_family=specs, **cfg.env)
+    names, fmax = env.observation_names, env.max_force_n
+    grid = [dict(zip(GRID, values, strict=True)) for values in itertools.product(*GRID.values())]
+    rows = []
+    for point in tqdm(grid, desc="reflex settings", disable=not progress):
+        settings = replace(cfg.reflex, **point)
+        reflex = SlipReflex(TableForce(table, names, fmax), settings, env.schedule.dt_s)
+        episodes = [run_episode(env, reflex, spec, SWEEP_EPISODE_SEED + i)
+                    for i, spec in enumerate(specs)]
+        rows.append((point, summarize(episodes)))
+    env.close()
+    rows.sort(key=lambda r: rank_key(r[1]))
+    print(f"{len(grid)} settings x {len(specs)} `{cfg.train_family}` objects (seed "
+          f"{args.seed}), table from {cfg.train_objects} labels (seed {cfg.train_seed}); "
+          f"{time.perf_counter() - t0:.0f} s")
+    print("\n| rank | " + " | ".join(GRID) + " | held | crushed | median grip / min "
+          "| p90 grip / min | slip events / episode |")
+    print("|---|" + "---|" * (len(GRID) + 5))
+    for rank, (point, s) in enumerate(rows, 1):
+        print(f"| {rank} | " + " | ".join(f"{point[k]:g}" for k in GRID)
+              + f" | {s['success_rate']:.1%} | {s['crushed']} | {s['median_grip_over_min']:.3f}"
+              f" | {s['p90_grip_over_min']:.3f} | {s['mean_slip_events']:.2f} |")
+    print(f"\nchosen: {rows[0][0]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
