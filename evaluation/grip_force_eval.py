@@ -149,6 +149,8 @@ def targets(summary: dict[str, dict[str, Any]], learned: list[str]) -> dict[str,
 
 def run(cfg: GripEvalConfig, out: Path, progress: bool = True) -> dict[str, Any]:
     t_start = time.perf_counter()
+    # The commit that runs, taken now: a commit or an edit during the run is not its code.
+    prov = provenance()
     train_specs = draw_specs(cfg.train_family, cfg.train_objects, cfg.train_seed)
     test_specs = draw_specs(cfg.test_family, cfg.test_objects, cfg.test_seed)
     timings: dict[str, float] = {}
@@ -179,7 +181,7 @@ def run(cfg: GripEvalConfig, out: Path, progress: bool = True) -> dict[str, Any]
     summary = {name: summarize(rows) for name, rows in per_object.items()}
     learned = [c.name for c in controllers if c.name.startswith("sb3_")]
     timings["total_s"] = time.perf_counter() - t_start
-    results = {"provenance": provenance(), "config": to_dict(cfg), "summary": summary,
+    results = {"provenance": prov, "config": to_dict(cfg), "summary": summary,
                "targets": targets(summary, learned), "training": train_stats,
                "timings": timings, "table_entries": len(table),
                "control_dt_s": env.schedule.dt_s,
