@@ -12,6 +12,10 @@ the same disturbances.
 The rule, fixed before the sweep ran: the highest share held, then the least median grip /
 min (over the held episodes). The table prints the settings in that order; the first row
 is the choice.
+
+``--only R,G,D,F`` (repeatable) runs just those settings (grip_load_ratio, gain, decay_s,
+feed_forward_scale) instead of the grid: a check of chosen settings on another draw, e.g.
+``--only 1.1,0.5,0.4,1 --objects 32 --seed 400``.
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default="configs/grip_force.yaml")
     ap.add_argument("--objects", type=int, default=16)
     ap.add_argument("--seed", type=int, default=300)
+    ap.add_argument("--only", action="append", default=[], metavar="R,G,D,F",
+                    help="these settings instead of the grid (repeatable)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     cfg = load_grip_config(args.config)
@@ -59,7 +65,9 @@ def main(argv: list[str] | None = None) -> int:
     specs = draw_specs(cfg.train_family, args.objects, args.seed)
     env = GripForceEnv(backend=cfg.backend, object_family=specs, **cfg.env)
     names, fmax = env.observation_names, env.max_force_n
-    grid = [dict(zip(GRID, values, strict=True)) for values in itertools.product(*GRID.values())]
+    points = ([tuple(float(v) for v in text.split(",")) for text in args.only] if args.only
+              else list(itertools.product(*GRID.values())))
+    grid = [dict(zip(GRID, values, strict=True)) for values in points]
     rows = []
     for point in tqdm(grid, desc="reflex settings", disable=not progress):
         settings = replace(cfg.reflex, **point)
