@@ -23,6 +23,7 @@ sb3:
   action_mode: residual     # log-multiplier on the Coulomb prior from the measured weight
   residual_scale: 0.5       # the policy reaches x0.61 ... x1.65 of the prior
   gamma: 0.0                # one-grasp episodes: Q is the expected one-step reward
+  bc_alpha: 2.5             # TD3+BC; chosen on train-family objects (benchmarks/bench_sb3_algorithms.py, docs/sb3.md)
   total_timesteps: 3000
   force_margin: 0.05        # residual warm start generalizes to ~5% over F* on held-out objects
   n_envs: 2

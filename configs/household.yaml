@@ -26,6 +26,7 @@ sb3:
   action_mode: residual     # log-multiplier on the Coulomb prior from W and the probed friction
   residual_scale: 0.5       # the policy reaches x0.61 ... x1.65 of the prior
   gamma: 0.0                # one-grasp episodes: Q is the expected one-step reward
+  bc_alpha: 2.5             # TD3+BC; chosen on train-family objects (benchmarks/bench_sb3_algorithms.py, docs/sb3.md)
   total_timesteps: 3000
   force_margin: 0.10        # the table's margin: 2% sensor noise needs more than 5%
   n_envs: 2
