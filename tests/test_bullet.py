@@ -147,7 +147,7 @@ def test_bbox_growth_detector(backend: BulletBackend) -> None:
     backend.reset(CUBE, discretize(CUBE, alpha_m=ALPHA_M))
     backend._last_check_step -= 10**6  # a long interval, so the speed check stays quiet
     pts = backend.positions_m()[0] * 2.0
-    with pytest.raises(SimulationDiverged, match="bounding box"):
+    with pytest.raises(SimulationDiverged, match="bounding sphere"):
         backend._check_divergence(pts)
 
 

@@ -54,6 +54,7 @@ from envs.physics.bullet_world import (
     LIFT,
     PALM0,
     PALMS,
+    bounding_radius_m,
     build_world,
     camera_image,
     check_divergence,
@@ -211,7 +212,7 @@ class BulletBackend:
         self._records = {}
         self._lateral, self._gravity_scale = 0.0, 1.0
         pts = self._read_nodes()
-        self._start_extent = np.maximum(pts.max(axis=0) - pts.min(axis=0), lat.alpha_m)
+        self._start_radius = max(bounding_radius_m(pts), lat.alpha_m)
         self._last_check_pts = pts
         self._last_check_step = 0
         self.open_palms(float(pts[:, 0].max() - pts[:, 0].min()) + 2.0 * s.open_clearance_m)
@@ -399,7 +400,7 @@ class BulletBackend:
             r.setdefault("bbox_max_m", []).append(hi)
         check_divergence(
             t, pts, self._last_check_pts, (self._step_count - self._last_check_step) * self._dt_s,
-            self._start_extent, self._joint_positions()[1:], self._limits, s.palm_travel_m,
+            self._start_radius, self._joint_positions()[1:], self._limits, s.palm_travel_m,
             s.palm_cross_tolerance_m,
         )
         self._last_check_pts = pts

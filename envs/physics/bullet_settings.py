@@ -62,6 +62,12 @@ class BulletSettings:
     ground, so they may reach below the object's lowest nodes)."""
     palm_travel_m: float = 0.3
     """Palm joints move within +-this along x; beyond it the simulation counts as diverged."""
+    palm_min_gap_m: float = 0.005
+    """The palms' mechanical stop: their effective faces come no closer than this, m (joint
+    limits). Without it, force-mode palms that lose the object close on nothing and pass
+    each other, and palms that flatten a soft object cut through it: both read as a
+    blow-up, where the grasp had dropped or crushed the object. 5 mm is above 80% strain
+    of the thinnest family object (25 mm)."""
     palm_cross_tolerance_m: float = 0.005
     """A palm face further than this past x = 0 towards the other side counts as diverged."""
     palm_damping_n_s_per_m: float = 40.0
@@ -100,7 +106,8 @@ class BulletSettings:
     """A node faster than this counts as a blow-up (the first sign: docs/measurements.md,
     'Design notes')."""
     max_bbox_growth: float = 1.5
-    """A bounding-box extent above this multiple of its start counts as a blow-up."""
+    """Nodes further from their centroid than this multiple of the start's largest distance
+    count as a blow-up (a bounding sphere: a toppled object is no blow-up)."""
 
     def __post_init__(self) -> None:
         validate_fields(self, {name: _SETTINGS_BOUNDS.get(name, POSITIVE)
@@ -150,6 +157,7 @@ def max_stable_dt_s(lat: Lattice) -> float:
     omega = math.sqrt(lat.spring_stiffness_n_per_m / lat.particle_mass_kg)
     return max_stable_ratio(damping_ratio(lat)) / omega
 
-MODEL_REVISION = 2
+MODEL_REVISION = 3
 """Bumped whenever a code change moves this backend's results (2: the shared force filter
-and lift velocity of envs/physics/base.py), so cached labels are not reused across it."""
+and lift velocity of envs/physics/base.py; 3: the palm stop, the rotation-free blow-up
+check), so cached labels are not reused across it."""

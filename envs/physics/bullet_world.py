@@ -144,12 +144,15 @@ def rig_urdf_text(s: BulletSettings) -> str:
     t, w, h = s.palm_thickness_m, s.palm_width_m, s.palm_height_m
     ixx, iyy, izz = _box_inertia(s.palm_mass_kg, t, w, h)
     lift_i = _box_inertia(s.lift_mass_kg, w, w, w)[0]
+    stop = s.palm_min_gap_m / 2.0 + s.collision_margin_m
     palms = "\n".join(
         _PALM_URDF.format(
             i=i,
             zc=s.palm_bottom_z_m + h / 2.0,
-            lo=-s.palm_travel_m,
-            hi=s.palm_travel_m,
+            # Each palm stays on its own side, its face at least palm_min_gap_m / 2 from
+            # the middle (the link origin is the joint; the face sits a margin inward).
+            lo=-s.palm_travel_m if i == 0 else stop,
+            hi=-stop if i == 0 else s.palm_travel_m,
             effort=s.palm_position_force_n,
             vmax=s.joint_max_velocity_m_s,
             ox=-t / 2.0 if i == 0 else t / 2.0,  # the link origin is the contact face
@@ -247,12 +250,17 @@ def camera_image(
     return np.ascontiguousarray(rgb), mask
 
 
+def bounding_radius_m(pts: np.ndarray) -> float:
+    """Largest distance of the nodes ``pts`` (N, 3) from their centroid, m."""
+    return float(np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1)))
+
+
 def check_divergence(
     t: float,
     pts: np.ndarray,
     last_pts: np.ndarray,
     elapsed_s: float,
-    start_extent: np.ndarray,
+    start_radius_m: float,
     palm_x: np.ndarray,
     limits: DivergenceLimits,
     palm_travel_m: float,
@@ -260,8 +268,14 @@ def check_divergence(
 ) -> None:
     """Raise ``SimulationDiverged`` (at time ``t``) if the nodes ``pts`` (N, 3) are not
     finite, moved faster than allowed since ``last_pts`` ``elapsed_s`` ago, or spread
-    beyond ``max_bbox_growth`` times ``start_extent``; or if a palm joint (``palm_x``)
-    left its range: within the travel on its own side, at most the tolerance across."""
+    beyond ``max_bbox_growth`` times ``start_radius_m`` from their centroid; or if a palm
+    joint (``palm_x``) left its range: within the travel on its own side, at most the
+    tolerance across.
+
+    The spread is the bounding sphere about the centroid, not the axis-aligned box: a flat
+    object that topples between the palms turns its thin side up (an ellipsoid 28 mm thick
+    along y grew a 2.6x y-extent that way, a false blow-up), and a rotation leaves the
+    sphere as it was. A real blow-up throws nodes out of it."""
     if not np.all(np.isfinite(pts)):
         raise SimulationDiverged(t, "non-finite node coordinates")
     if elapsed_s > 0:
@@ -270,10 +284,11 @@ def check_divergence(
             raise SimulationDiverged(
                 t, f"node speed {speed:.3g} m/s above {limits.max_node_speed_m_s:g} m/s"
             )
-    growth = float(np.max((pts.max(axis=0) - pts.min(axis=0)) / start_extent))
+    growth = bounding_radius_m(pts) / start_radius_m
     if growth > limits.max_bbox_growth:
         raise SimulationDiverged(
-            t, f"bounding box grew {growth:.3g}x its start, above {limits.max_bbox_growth:g}x"
+            t, f"bounding sphere about the centroid grew {growth:.3g}x its start, above"
+            f" {limits.max_bbox_growth:g}x"
         )
     tol, limit = palm_cross_tolerance_m, palm_travel_m
     x = palm_x
