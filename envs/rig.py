@@ -25,7 +25,7 @@ from envs.physics import (
     backend_supports_batching,
     make_backend,
 )
-from envs.probes import ProbeSettings, measure_deformability
+from envs.probes import ProbeSettings
 from envs.shake import ShakeResult, ShakeSettings, shake_after_trial
 from envs.trial import CONTROL_MODES, GraspOutcome, TrialSettings, grasp_trial
 from envs.validation import check_choice
@@ -34,12 +34,6 @@ __all__ = ["DEFAULT_BACKEND", "RigSetup", "SimulationDiverged"]
 
 DEFAULT_BACKEND = "bullet"
 """The env's backend when none is named: the design card's PyBullet soft body."""
-
-# A "fine quasi-static" PyBullet probe for Bullet's ground-truth D: long holds, many
-# readings, so the palms settle (Bullet's spring network has no exact static solve here).
-_FINE_SETTLE_S = 0.6
-_FINE_SAMPLES = 12
-
 
 @dataclass(frozen=True)
 class RigSetup:
@@ -131,16 +125,16 @@ class RigSetup:
             rig.close()
 
     def ground_truth_deformability(self, spec: ObjectSpec) -> float:
-        """D the probe should measure: the particle lattice's exact static stiffness, or for
-        PyBullet a fine quasi-static probe."""
+        """D the probe should measure: the exact static stiffness of this backend's own
+        spring network (the particle lattice's springs, ``envs.physics.stiffness``; Bullet's
+        tet-edge and bending links, ``envs.physics.bullet_stiffness``)."""
+        lattice = discretize(spec)
         if self.backend == "particles":
             from envs.physics.stiffness import static_stiffness_n_per_m
 
-            return float(static_stiffness_n_per_m(discretize(spec)))
-        probe = ProbeSettings(forces_n=self.probe.forces_n, settle_s=_FINE_SETTLE_S,
-                              samples=_FINE_SAMPLES)
-        rig = self.make_backend()
-        try:
-            return float(measure_deformability(rig, spec, probe)[0].deformability_n_per_m)
-        finally:
-            rig.close()
+            return float(static_stiffness_n_per_m(lattice))
+        from envs.physics.bullet_settings import BulletSettings
+        from envs.physics.bullet_stiffness import bullet_static_stiffness_n_per_m
+
+        settings = self.backend_kwargs.get("settings") or BulletSettings()
+        return bullet_static_stiffness_n_per_m(lattice, settings.bending_fraction)

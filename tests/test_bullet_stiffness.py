@@ -1,0 +1,92 @@
+"""Bullet's ground-truth D: the static solve of its own spring network."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from envs.lattice import discretize
+from envs.objects import ObjectSpec
+from envs.physics.bullet import BulletBackend, BulletSettings
+from envs.physics.bullet_stiffness import (
+    bending_pairs,
+    bullet_static_stiffness_n_per_m,
+    network_stiffness_matrix,
+    tet_edges,
+)
+from envs.physics.quiet import BulletClient
+from envs.physics.quiet import pybullet as p
+from envs.physics.stiffness import assemble_stiffness
+from envs.rig import RigSetup
+
+K = 1000.0
+# One cubic cell: 8 nodes, all on the x faces, so every node is held by the plates.
+CELL = ObjectSpec("box", (0.02, 0.02, 0.02), 0.05, K, 0.1, friction=0.6)
+CELL_ALPHA_M = 0.02
+SPHERE = ObjectSpec("sphere", (0.06, 0.06, 0.06), 0.1, 500.0, 0.05, friction=0.6)
+
+
+@pytest.mark.parametrize("bending_fraction", [0.0, 0.25, 1.0])
+def test_one_cell_is_the_sum_of_its_crossing_links(bending_fraction: float) -> None:
+    # Every node held: D = sum over links joining the two x faces of k_s n_x^2. Kuhn's
+    # split gives the 4 x edges (n_x^2 = 1), one diagonal of each of the 4 faces along x
+    # (1/2) and one body diagonal (1/3) at k; the bending links are the cell's other 4 face
+    # diagonals (1/2) and 3 body diagonals (1/3) at f k: D = (4 + 2 + 1/3) k + (2 + 1) f k.
+    lat = discretize(CELL, alpha_m=CELL_ALPHA_M)
+    assert len(tet_edges(lat)) == 12 + 6 + 1
+    assert len(bending_pairs(lat.num_particles, tet_edges(lat))) == 28 - 19
+    truth = (19.0 / 3.0 + 3.0 * bending_fraction) * K
+    assert bullet_static_stiffness_n_per_m(lat, bending_fraction) == pytest.approx(truth,
+                                                                                   rel=1e-12)
+
+
+def test_network_matrix_of_the_lattice_springs_is_the_particle_matrix() -> None:
+    lat = discretize(SPHERE)
+    k = np.full(len(lat.springs), lat.spring_stiffness_n_per_m)
+    ours = network_stiffness_matrix(lat.points, lat.springs, k)
+    assert abs(ours - assemble_stiffness(lat)).max() == 0.0
+
+
+def test_tet_edges_are_the_links_bullet_loads(tmp_path, capfd: pytest.CaptureFixture[str]) -> None:
+    lat = discretize(SPHERE)
+    vtk = lat.to_vtk_tetra(tmp_path / "sphere.vtk")
+    client = BulletClient(connection_mode=p.DIRECT)
+    try:
+        client.resetSimulation(p.RESET_USE_DEFORMABLE_WORLD)
+        capfd.readouterr()
+        client.loadSoftBody(str(vtk), mass=0.1, useMassSpring=1, useBendingSprings=0,
+                            springElasticStiffness=500.0, useNeoHookean=0)
+        printed = capfd.readouterr().out
+    finally:
+        client.disconnect()
+    assert int(re.search(r"Links:\s*(\d+)", printed).group(1)) == len(tet_edges(lat))
+
+
+def test_bullet_squeezed_statically_reads_its_truth() -> None:
+    # The cell resting on the ground, squeezed in place and held 0.6 s: the secant F / x
+    # of the x faces matched the solve within 1.1% at 1, 2 and 4 N (the probe's ladder
+    # reads the slope instead, which Bullet's creep makes noisier).
+    lat = discretize(CELL, alpha_m=CELL_ALPHA_M)
+    settings = BulletSettings()
+    with BulletBackend(settings) as b:
+        rest = b.reset(CELL, lat)
+        x0 = b.positions_m()[0][:, 0]
+        b.squeeze_gap(rest.bbox_max_m[0, 0] - rest.bbox_min_m[0, 0], 0.2)
+        b.advance(0.05)
+        force = 2.0
+        b.squeeze_force(force, 0.05)
+        b.advance(0.6)
+        x = b.positions_m()[0][:, 0]
+    plus, minus = lat.faces_plus_x, lat.faces_minus_x
+    squeeze = (x0[plus].mean() - x0[minus].mean()) - (x[plus].mean() - x[minus].mean())
+    truth = bullet_static_stiffness_n_per_m(lat, settings.bending_fraction)
+    assert force / squeeze == pytest.approx(truth, rel=0.03)
+
+
+def test_rig_setup_truth_is_the_solve_with_its_settings() -> None:
+    settings = BulletSettings(bending_fraction=0.5)
+    rig = RigSetup("bullet", backend_kwargs={"settings": settings})
+    assert rig.ground_truth_deformability(SPHERE) == bullet_static_stiffness_n_per_m(
+        discretize(SPHERE), 0.5)
