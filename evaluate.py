@@ -1,7 +1,8 @@
 """Evaluate a training run on unseen objects: table against policy against the oracle.
 
     python evaluate.py --run runs/NAME [--objects configs/objects/unseen.yaml | PATH]
-                       [--n-objects N] [--seed S] [--workers N] --out reports/NAME
+                       [--n-objects N] [--seed S] [--backend bullet|particles]
+                       [--workers N] --out reports/NAME
                        [--executor local|ray [--ray-address ADDR]]
 
 Read top to bottom: the run's settings and learners → test objects → their probe
@@ -35,13 +36,14 @@ from evaluation.cli import (
     UsageError,
     add_debug_flag,
     add_executor_flags,
+    backend_name,
     checked,
     executor_settings,
     non_negative_int,
     positive_int,
     setup_logging,
 )
-from evaluation.config import TrainConfig, load_config
+from evaluation.config import TrainConfig, load_config, on_backend, trained_backend
 from evaluation.methods import SUPERVISED_FILE, build_methods
 from evaluation.provenance import PROVENANCE_FILE, provenance
 from evaluation.report import print_summary, save_figure, write_report
@@ -77,6 +79,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="objects drawn from a family (>= 1)")
     p.add_argument("--seed", type=non_negative_int, default=None,
                    help="seed of the drawn objects")
+    p.add_argument("--backend", type=backend_name, default=None,
+                   help="physics backend of the test probes and trials: bullet or particles"
+                        " (default: the run's, its config's env.backend)")
     p.add_argument("--workers", type=positive_int, default=2, help="processes (>= 1)")
     add_executor_flags(p)
     p.add_argument("--out", type=Path, required=True, help="report directory")
@@ -98,7 +103,7 @@ def prepare(args: argparse.Namespace) -> tuple[TrainConfig, LearningTable, list,
             raise UsageError(f"--run {run} holds no {name}: is it a train.py run directory?")
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out} is a file, not a report directory")
-    cfg = load_config(run / "config.yaml")
+    cfg = on_backend(load_config(run / "config.yaml"), args.backend)
     table = LearningTable.load(run / "learning_table.json")
     train_labels = [OracleLabel.from_dict(d) for d in json.loads((run / "labels.json")
                                                                  .read_text())]
@@ -214,6 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         "run": _relative(args.run),
         "objects": source,
         "backend": cfg.env.backend,
+        "trained_backend": trained_backend(args.run),
         "sb3_trained_on": getattr(sb3, "backend", None) if sb3 is not None else None,
         "counts": counts,
         "methods": methods,

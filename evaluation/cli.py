@@ -43,6 +43,15 @@ def _int_at_least(text: str, low: int) -> int:
     return value
 
 
+def backend_name(text: str) -> str:
+    """argparse type: one of the physics backends (``envs.physics.BACKENDS``)."""
+    from envs.physics import BACKENDS
+
+    if text not in BACKENDS:
+        raise argparse.ArgumentTypeError(f"{text!r} is unknown; allowed: {BACKENDS}")
+    return text
+
+
 def executor_kind(text: str) -> str:
     """argparse type: one of ``EXECUTORS``."""
     if text not in EXECUTORS:

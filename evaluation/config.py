@@ -229,3 +229,16 @@ def to_dict(cfg: Any) -> Any:
     if isinstance(cfg, dict):
         return {k: to_dict(v) for k, v in cfg.items()}
     return cfg
+
+
+def on_backend(cfg: TrainConfig, backend: str | None) -> TrainConfig:
+    """``cfg`` with its probes and trials on ``backend`` (None: as it is): evaluate.py
+    --backend scores a run on another backend than it was trained on."""
+    if backend is None:
+        return cfg
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, backend=backend))
+
+
+def trained_backend(run: Path) -> str:
+    """The backend a train.py run directory was trained on (its config's env.backend)."""
+    return load_config(Path(run) / "config.yaml").env.backend

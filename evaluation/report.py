@@ -149,8 +149,11 @@ def preamble_markdown(results: dict[str, Any]) -> list[str]:
     excluded = c.get("excluded", [])
     sb3_on = results.get("sb3_trained_on")
     wall = results.get("wall_time_s")
-    lines = [f"Run `{results['run']}`, evaluated on the {results['backend']} backend of its"
-             " config" + (f" (its SB3 agent trained on {sb3_on})" if sb3_on else "")
+    trained = results.get("trained_backend", results["backend"])
+    on = (" backend of its config" if trained == results["backend"]
+          else f" backend (trained on {trained}: evaluate.py --backend)")
+    lines = [f"Run `{results['run']}`, evaluated on the {results['backend']}" + on
+             + (f" (its SB3 agent trained on {sb3_on})" if sb3_on else "")
              + f", on test objects from `{results['objects']}`"
              + (f", in {wall:.0f} s" if isinstance(wall, int | float) else "") + "."
              " The run's training curves are `learning_curve.png` in the run directory;"

@@ -37,7 +37,8 @@ RESULTS_SCHEMA: dict[str, str] = {
     "schema_version": "int (3)",
     "run": "str: the run directory, relative to the working directory",
     "objects": "str: the test family or objects file",
-    "backend": "str: the physics backend of the trials",
+    "backend": "str: the physics backend of the probes and trials (evaluate.py --backend)",
+    "trained_backend": "str: the backend the run was trained on (its labels and table)",
     "control_mode": "str: force or displacement (commands in N or in m of palm travel)",
     "sb3_trained_on": "str | null",
     "counts": "{requested, scored, infeasible, probe_failed: int, excluded: [{object, shape,"
