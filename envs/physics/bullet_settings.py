@@ -70,9 +70,14 @@ class BulletSettings:
     of the thinnest family object (25 mm)."""
     palm_cross_tolerance_m: float = 0.005
     """A palm face further than this past x = 0 towards the other side counts as diverged."""
-    palm_damping_n_s_per_m: float = 40.0
+    palm_damping_n_s_per_m: float = 10.0
     """c in the force-mode command F - c v: damps the palm against the soft contact, and
-    sets a free palm's closing speed F / c (so close to touch in displacement mode first)."""
+    sets a free palm's closing speed F / c (so close to touch in displacement mode first).
+    The squeeze settles with the time constant c / k_palm, k_palm the stiffness a palm
+    meets: with 40 N s/m that was ~0.2 s on a soft capsule (k_palm ~180 N/m), as long as
+    the whole squeeze, so its steady force read 23% of a 2 N command and it slipped at
+    forces that hold; 10 reads 102% there and leaves stiff cubes as they were
+    (docs/bullet_backend.md, 'Palm damping')."""
     palm_position_force_n: float = 1000.0
     """Force cap of the palms' position control (displacement mode and holding)."""
     palm_position_gain: float = 1.0
