@@ -32,3 +32,12 @@ def test_a_missing_block_is_an_error(tmp_path):
     other.write_text(path.read_text())
     with pytest.raises(ValueError, match="no block"):
         render("# a README without blocks\n", [other])
+
+
+def test_every_figure_the_readme_shows_exists():
+    import re
+
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", README.read_text())
+    assert links
+    missing = [link for link in links if not (README.parent / link).is_file()]
+    assert not missing, missing
