@@ -10,6 +10,8 @@ env:
   max_force_n: 10.0
   sensor_noise: 0.0
   observe_friction: false
+  force_reference: coulomb # SqueezeLift-v1's reward, as the particle configs
+  force_cost: 1.0
   # A 2.8x force ladder: the default 1.6x spans under 0.05 mm of a stiff Bullet box, where
   # the step response's creep reads 10-20% stiff (benchmarks/bench_bullet_d_truth.py).
   probe_forces_n: [0.5, 0.8, 1.1, 1.4]
