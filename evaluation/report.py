@@ -36,6 +36,8 @@ METHOD_GLOSSARY: dict[str, str] = {
     "sb3": "a Stable-Baselines3 agent whose deterministic policy maps the probe observation"
            " to a squeeze force; warm-started by regression on the oracle labels, then"
            " trained by reinforcement learning in the env.",
+    "sb3_warm_start": "the same SB3 agent before its first RL trial (the warm start alone):"
+                      " what RL changed is the difference between this row and sb3's.",
     "supervised": "learning without RL: a small MLP fitted on the same oracle labels as the"
                   " table, log features to log(F*/W) (log x* in displacement control), times"
                   " (1 + the table's safety margin).",

@@ -75,7 +75,7 @@ def fake_inputs():
     requested = [*labels, infeasible, broken]
     oracle = [lab.force_n for lab in labels]
     factor = {"table_nearest": 1.05, "table_interpolated": 1.04, "table_recursive": 1.03,
-              "sb3": 1.6, "supervised": 1.04, "coulomb_baseline": 0.97,
+              "sb3": 1.6, "sb3_warm_start": 1.05, "supervised": 1.04, "coulomb_baseline": 0.97,
               "coulomb_probed": 1.01, "weight_ratio": 1.05,
               "fos_baseline": 1.3, "max_force": None}
     commands, outcomes = {}, {}
