@@ -152,11 +152,11 @@ def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | 
     then the same grasp again and the horizontal ladder (module docstring)."""
     trial = trial or TrialSettings()
     cfg = settings or ShakeSettings()
-    outcomes = grasp_trial(backend, spec, command, control_mode, trial)
+    lattice = discretize(spec)  # one lattice for both grasps and the strain energy
+    outcomes = grasp_trial(backend, spec, command, control_mode, trial, lattice)
     b = backend.batch_size
     if all(o.diverged for o in outcomes):
         return outcomes, [ShakeResult(0.0, math.nan, 0.0)] * b
-    lattice = discretize(spec)
     pts = backend.positions_m()
     energy = spring_energy_j(lattice, pts) if pts.shape[1] == len(lattice.points) else (
         np.full(b, math.nan))
@@ -164,8 +164,10 @@ def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | 
     vertical = _vertical_ladder(backend, held.copy(), trial, cfg)
     lateral = np.full(b, math.nan)
     if cfg.lateral and isinstance(backend, CarryBackend):
-        again = grasp_trial(backend, spec, command, control_mode, trial, lattice)
-        lateral = _lateral_ladder(backend, held & np.array([o.success for o in again]),
-                                  trial, cfg)
+        lateral = np.zeros(b)  # a grasp that did not hold holds no acceleration
+        if held.any():
+            again = grasp_trial(backend, spec, command, control_mode, trial, lattice)
+            lateral = _lateral_ladder(backend, held & np.array([o.success for o in again]),
+                                      trial, cfg)
     return outcomes, [ShakeResult(float(a), float(e), float(h))
                       for a, e, h in zip(vertical, energy, lateral, strict=True)]
