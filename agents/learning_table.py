@@ -17,7 +17,6 @@ labels, against 38% at 30 for the raw force).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
@@ -26,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.files import atomic_write_json
+from envs.files import atomic_write_json, read_json
 from envs.oracle import MIN_FRICTION
 from envs.oracle_labels import OracleLabel, feasible
 from envs.validation import Bounds, check_range
@@ -322,12 +321,7 @@ class LearningTable:
     @classmethod
     def load(cls, path: str | Path) -> LearningTable:
         path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except OSError as exc:
-            raise ValueError(f"learning table {path} cannot be read: {exc}") from exc
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"learning table {path} is not valid JSON (corrupt?): {exc}") from exc
+        data = read_json(path, "learning table")
         if not isinstance(data, dict) or data.get("schema_version") != SCHEMA_VERSION:
             found = data.get("schema_version") if isinstance(data, dict) else None
             raise ValueError(f"learning table {path} has schema_version={found!r}; this version"

@@ -6,11 +6,18 @@ when the config is loaded, before any work starts.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from envs.validation import Bounds, check_bool, check_choice, check_sequence, validate_fields
+from envs.validation import (
+    Bounds,
+    check_bool,
+    check_choice,
+    check_sequence,
+    settings_from_dict,
+    settings_to_dict,
+    validate_fields,
+)
 
 ALGORITHMS = ("td3", "sac", "ppo")
 PREFILL_MODES = ("trials", "labels", "none")
@@ -107,13 +114,8 @@ class SB3Settings:
         object.__setattr__(self, "prefill_force_factors", tuple(float(f) for f in factors))
 
     def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+        return settings_to_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SB3Settings:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(f"unknown SB3Settings field(s) {unknown}; allowed: {sorted(names)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        return settings_from_dict(cls, d)

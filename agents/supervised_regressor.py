@@ -30,8 +30,6 @@ Use::
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -40,9 +38,16 @@ from typing import Any
 
 import numpy as np
 
-from envs.files import atomic_write_json
+from envs.files import atomic_write_json, read_json
 from envs.oracle_labels import OracleLabel, feasible
-from envs.validation import Bounds, check_choice, check_sequence, validate_fields
+from envs.validation import (
+    Bounds,
+    check_choice,
+    check_sequence,
+    settings_from_dict,
+    settings_to_dict,
+    validate_fields,
+)
 
 SCHEMA_VERSION = 1
 FILE_KIND = "softgrasp.supervised_regressor"
@@ -109,17 +114,11 @@ class SupervisedSettings:
         object.__setattr__(self, "features", tuple(self.features))
 
     def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+        return settings_to_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SupervisedSettings:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(f"unknown SupervisedSettings field(s) {unknown}; allowed:"
-                             f" {sorted(names)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        return settings_from_dict(cls, d)
 
 
 @dataclass(frozen=True)
@@ -262,13 +261,7 @@ class SupervisedRegressor:
     @classmethod
     def load(cls, path: str | Path) -> SupervisedRegressor:
         path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except OSError as exc:
-            raise ValueError(f"supervised regressor {path} cannot be read: {exc}") from exc
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"supervised regressor {path} is not valid JSON (corrupt?):"
-                             f" {exc}") from exc
+        data = read_json(path, "supervised regressor")
         if not isinstance(data, dict) or data.get("kind") != FILE_KIND:
             found = data.get("kind") if isinstance(data, dict) else type(data).__name__
             raise ValueError(f"{path} is not a supervised regressor file (kind={found!r},"

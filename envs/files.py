@@ -66,3 +66,15 @@ def atomic_write_json(path: str | Path, data: Any, indent: int | None = 1) -> Pa
     """:func:`strict_json` of ``data`` as JSON (no NaN, no Infinity), written atomically."""
     return atomic_write_text(path, json.dumps(strict_json(data), indent=indent,
                                               allow_nan=False))
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The JSON in ``path``; ``ValueError`` naming ``what`` and the file when it cannot be
+    read or does not parse (a truncated or corrupt save)."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"{what} {path} cannot be read: {exc}") from exc
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{what} {path} is not valid JSON (corrupt?): {exc}") from exc

@@ -6,9 +6,10 @@ construction with one message shape: the field's name, the value and what is all
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Collection, Mapping
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -85,3 +86,22 @@ def validate_fields(obj: object, bounds: Mapping[str, Bounds | tuple]) -> None:
     """:func:`check_range` of each named field of ``obj``, named ``Class.field``."""
     for name, rng in bounds.items():
         check_range(f"{type(obj).__name__}.{name}", getattr(obj, name), rng)
+
+
+_Settings = TypeVar("_Settings")
+
+
+def settings_to_dict(settings: Any) -> dict[str, Any]:
+    """A settings dataclass as JSON-ready fields (tuples become lists)."""
+    d = dataclasses.asdict(settings)
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+def settings_from_dict(cls: type[_Settings], d: Mapping[str, Any]) -> _Settings:
+    """The inverse of :func:`settings_to_dict`; an unknown field is a ``ValueError`` that
+    names it and the allowed ones (the class validates the values)."""
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(d) - names)
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} field(s) {unknown}; allowed: {sorted(names)}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
