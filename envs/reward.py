@@ -84,4 +84,5 @@ def grasp_reward(outcome: str, steady_force_n: float, weights: RewardWeights,
     }
     return float(sum(terms.values())), terms
 
+
 __all__ = ["FORCE_REFERENCES", "REWARD_WEIGHT_RANGES", "RewardWeights", "grasp_reward"]
