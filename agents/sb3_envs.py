@@ -309,6 +309,16 @@ class TrialsProgressBar(BaseCallback):
             self._bar.close()
 
 
+def training_env_kwargs(env_kwargs: dict[str, Any], weight_margin: float) -> dict[str, Any]:
+    """``env_kwargs`` whose trials lift the object's weight times (1 + ``weight_margin``)
+    (``SB3Settings.train_weight_margin``); unchanged at 0."""
+    if weight_margin == 0.0:
+        return dict(env_kwargs)
+    trial = env_kwargs.get("trial_settings") or TrialSettings()
+    return {**env_kwargs, "trial_settings": dataclasses.replace(
+        trial, lift_weight_scale=trial.lift_weight_scale * (1.0 + weight_margin))}
+
+
 # -- the env kwargs saved with a model ---------------------------------------------------
 def env_kwargs_to_json(env_kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     """JSON form of the env kwargs (specs and trial settings tagged); names of those dropped."""

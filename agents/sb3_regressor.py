@@ -57,6 +57,7 @@ from agents.sb3_envs import (
     env_kwargs_to_json,
     log_features,
     make_vec_env,
+    training_env_kwargs,
 )
 from agents.sb3_settings import ALGORITHMS, PREFILL_MODES, SB3Settings
 from agents.sb3_warm_start import TD3BC, build_model, warm_start
@@ -127,9 +128,15 @@ class SB3Regressor:
         self.observation_names: tuple[str, ...] = probe_env.observation_names
         self.command_max: float = probe_env.command_max
         self._reward_weights = probe_env.reward_weights
-        self._rig_setup = probe_env.rig_setup
         self.action_map = self._make_action_map(probe_env)
         """Policy action -> command: linear, or the residual on the Coulomb prior."""
+        self._train_env_kwargs = training_env_kwargs(self.env_kwargs,
+                                                     settings.train_weight_margin)
+        """The RL envs' and the pre-fill's kwargs: the saved ones, with the weight margin."""
+        train_env = (probe_env if self._train_env_kwargs == self.env_kwargs
+                     else SqueezeLiftEnv(**self._train_env_kwargs))
+        self._train_rig = train_env.rig_setup
+        train_env.close()
         probe_env.close()
         self._model: BaseAlgorithm | None = None
         self._vecnorm: VecNormalize | None = None
@@ -187,7 +194,7 @@ class SB3Regressor:
                                    "prefill_transitions": 0, "critic_pretrain_loss": math.nan,
                                    "warm_start_wall_s": 0.0}
         resume = not reset_num_timesteps and self._model is not None
-        self._venv = venv = make_vec_env(self.env_kwargs, s.n_envs, s.log_features,
+        self._venv = venv = make_vec_env(self._train_env_kwargs, s.n_envs, s.log_features,
                                          self.action_map)
         try:
             vecnorm = VecNormalize(venv, norm_obs=True, norm_reward=False)
@@ -210,7 +217,7 @@ class SB3Regressor:
                 if do_warm:
                     self.warm_start_summary = warm_start(
                         self._model, vecnorm, usable, s, control_mode=self.control_mode,
-                        command_max=self.action_map, rig=self._rig_setup,
+                        command_max=self.action_map, rig=self._train_rig,
                         weights=self._reward_weights, progress=progress)
                     if warm_start_dir is not None:
                         self.save(warm_start_dir)

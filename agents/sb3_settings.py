@@ -38,6 +38,7 @@ _SETTINGS_BOUNDS = {
     "residual_scale": Bounds(0.0, 5.0, low_inclusive=False),
     "gamma": Bounds(0.0, 1.0),
     "bc_alpha": Bounds(0.0, 1e6),
+    "train_weight_margin": Bounds(0.0, 1.0),
 }
 _LAYER_WIDTH = Bounds(1, 1e5, integer=True)
 _FORCE_FACTOR = Bounds(1e-3, 1e3)
@@ -98,6 +99,12 @@ class SB3Settings:
     """TD3 only: > 0 adds TD3+BC's behaviour-cloning term to the actor loss,
     -λ·Q(s, π(s)) + (π(s) - a_label(s))², λ = bc_alpha / mean|Q|, on the warm-start
     labels' observations and target actions (0: plain TD3)."""
+    train_weight_margin: float = 0.0
+    """The RL and pre-fill trials lift the object with its weight raised by this fraction
+    (``TrialSettings.lift_weight_scale`` = 1 + margin, from the lift's start), so the reward
+    pays only for a grasp that would also hold a heavier object: a safety margin inside the
+    reward, as the learning table's ``safety_margin`` is one on its retrieval. Scoring and
+    the saved env keep the object's own weight."""
 
     def __post_init__(self) -> None:
         check_choice("SB3Settings.algorithm", self.algorithm, ALGORITHMS)

@@ -14,11 +14,17 @@ residual/absolute, ``_ws`` = warm start alone (no RL trial), and ``+field=value`
 SB3Settings fields of that variant only (e.g. ``td3_residual+bc_alpha=2.5``). ``--reward v1``
 trains on SqueezeLift-v1's reward (the force cost relative to the object's Coulomb force,
 ``force_cost`` 1); ``v0`` on v0's with ``--force-cost``.
+
+``--train-shapes box --test-shapes sphere`` holds a *shape* out: the labels and the RL
+envs' objects are train-family boxes, the scored objects train-family spheres. That is how
+the unseen families' other shapes stress a learner, without a test object (docs/sb3.md,
+'A margin inside the reward').
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -57,6 +63,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--reward", choices=("v0", "v1"), default="v1")
     p.add_argument("--force-cost", type=float, default=None,
                    help="the env's force_cost (default: the reward version's: v0 0.5, v1 1.0)")
+    p.add_argument("--train-shapes", default=None,
+                   help="comma-separated train-family shapes to label and train on (default all)")
+    p.add_argument("--test-shapes", default=None,
+                   help="comma-separated train-family shapes to score on (default all)")
     p.add_argument("--cache-dir", default="runs/oracle_cache")
     p.add_argument("--out", type=Path, default=None, help="write the results as JSON")
     return p.parse_args(argv)
@@ -81,15 +91,26 @@ def variant_settings(name: str, seed: int, timesteps: int, n_envs: int,
                           "n_envs": n_envs, "seed": seed, **extra, **own})
 
 
-def env_kwargs(reward: str, force_cost: float | None) -> dict[str, object]:
-    """The training envs' kwargs: v0's or v1's reward (``envs.V1_KWARGS``)."""
+def env_kwargs(reward: str, force_cost: float | None,
+               family: ObjectFamily | None = None) -> dict[str, object]:
+    """The training envs' kwargs: v0's or v1's reward (``envs.V1_KWARGS``), objects drawn
+    from ``family`` (default: the train family)."""
     if reward == "v1":
         kwargs = {**ENV_KWARGS, **V1_KWARGS}
     else:
         kwargs = {**ENV_KWARGS, "force_reference": "max_force", "force_cost": 0.5}
     if force_cost is not None:
         kwargs["force_cost"] = force_cost
+    if family is not None:
+        kwargs["object_family"] = family
     return kwargs
+
+
+def shape_family(family: ObjectFamily, shapes: str | None) -> ObjectFamily:
+    """``family`` drawing only ``shapes`` (comma-separated; None: all of its own)."""
+    if shapes is None:
+        return family
+    return dataclasses.replace(family, shapes=tuple(shapes.split(",")))
 
 
 def score(commands: np.ndarray, labels: list, rig: RigSetup) -> dict[str, float]:
@@ -110,14 +131,21 @@ def main(argv: list[str] | None = None) -> int:
     extra = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
     family = ObjectFamily.load("train")
     rng = np.random.default_rng(12345)  # objects: fixed across seeds and variants
-    specs = [family.sample(rng) for _ in range(args.n_train + args.n_test)]
+    split = args.train_shapes is not None or args.test_shapes is not None
+    if split:
+        train_family = shape_family(family, args.train_shapes)
+        test_family = shape_family(family, args.test_shapes)
+        specs = ([train_family.sample(rng) for _ in range(args.n_train)]
+                 + [test_family.sample(rng) for _ in range(args.n_test)])
+    else:
+        specs = [family.sample(rng) for _ in range(args.n_train + args.n_test)]
     labels = label_objects(specs, ENV_KWARGS, workers=2, oracle=ORACLE,
                            cache_dir=args.cache_dir, progress=False)
     train, test = feasible(labels[:args.n_train]), feasible(labels[args.n_train:])
     rig = RigSetup("particles")
     obs = np.stack([lab.observation for lab in test])
     rows: dict[str, list[dict[str, float]]] = {}
-    train_env = env_kwargs(args.reward, args.force_cost)
+    train_env = env_kwargs(args.reward, args.force_cost, train_family if split else None)
     for name in args.variants.split(","):
         for seed in range(args.seeds):
             t0 = time.perf_counter()
@@ -128,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
             row["wall_s"] = time.perf_counter() - t0
             rows.setdefault(name, []).append(row)
             print(name, seed, {k: round(v, 3) for k, v in row.items()}, flush=True)
-    print(f"\n{len(train)} train / {len(test)} test labels, {args.seeds} seeds,"
+    shapes = (f"; trained on {args.train_shapes or 'all shapes'}, scored on"
+              f" {args.test_shapes or 'all shapes'}") if split else ""
+    print(f"\n{len(train)} train / {len(test)} test labels{shapes}, {args.seeds} seeds,"
           f" {args.timesteps} RL trials, reward {args.reward} (force_cost"
           f" {train_env['force_cost']}); median over seeds [min, max]\n")
     print("| variant | success | median excess | p90 excess | wall s |")

@@ -71,6 +71,11 @@ class TrialSettings:
     """Risen less than this fraction of h at the end: dropped (else, if trailing: slipped)."""
     samples: int = 5
     """Sensor readings per phase (strain and trail are checked at each)."""
+    lift_weight_scale: float = 1.0
+    """From the lift's start the object's weight is this many times its own (the gravity
+    scale of ``set_inertial_load``; the inertia stays the object's). Above 1 a trial must
+    hold more than the object: the SB3 agent's training margin
+    (``SB3Settings.train_weight_margin``). Every scored trial keeps 1."""
 
     def __post_init__(self) -> None:
         validate_fields(self, {
@@ -78,6 +83,7 @@ class TrialSettings:
             "approach_rate_m_s": POSITIVE, "lift_height_m": POSITIVE,
             "lift_duration_s": POSITIVE, "hold_s": NON_NEGATIVE, "slip_tolerance_m": POSITIVE,
             "drop_fraction": FRACTION, "samples": Bounds(1, 1000, integer=True),
+            "lift_weight_scale": Bounds(1.0, 10.0),
         })
 
     def lift_peak_accel_m_s2(self) -> float:
@@ -190,6 +196,9 @@ def grasp_trial(
     if control_mode not in CONTROL_MODES:
         raise ValueError(f"control_mode={control_mode!r} is unknown; allowed: {CONTROL_MODES}")
     cfg = settings or TrialSettings()
+    if cfg.lift_weight_scale != 1.0 and not hasattr(backend, "set_inertial_load"):
+        raise ValueError(f"lift_weight_scale={cfg.lift_weight_scale!r} needs a backend with"
+                         f" set_inertial_load; {type(backend).__name__} has none")
     b = backend.batch_size
     cmd = np.broadcast_to(np.asarray(command, dtype=float), (b,)).copy()
     if not np.all(np.isfinite(cmd)) or np.any(cmd < 0):
@@ -261,21 +270,29 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
     drop_trail = (1.0 - cfg.drop_fraction) * cfg.lift_height_m + cfg.slip_tolerance_m
     end, trail = before, np.zeros(b)
     if not (early_exit and decided.all()):
-        backend.lift_to(before.lift_z_m + cfg.lift_height_m, cfg.lift_duration_s)
-        phases = [cfg.lift_duration_s] * cfg.samples + [cfg.hold_s] * (
-            cfg.samples if cfg.hold_s > 0 else 0)
-        for duration in phases:
-            end = reading(duration)
-            trail = (end.lift_z_m - before.lift_z_m) - (end.lowest_z_m - before.lowest_z_m)
-            open_ = ~decided
-            # Held until the object first trails by more than the tolerance (then lost).
-            lost |= open_ & (trail > cfg.slip_tolerance_m)
-            held_strain = np.where(open_ & ~lost, np.maximum(held_strain, strains[-1]),
-                                   held_strain)
-            at.record(open_, len(strains), end.lowest_z_m - before.lowest_z_m, trail, end.time_s)
-            decided |= (held_strain > spec.strain_limit) | (trail > drop_trail)
-            if early_exit and decided.all():
-                break
+        heavier = cfg.lift_weight_scale != 1.0
+        if heavier:
+            backend.set_inertial_load(0.0, cfg.lift_weight_scale)
+        try:
+            backend.lift_to(before.lift_z_m + cfg.lift_height_m, cfg.lift_duration_s)
+            phases = [cfg.lift_duration_s] * cfg.samples + [cfg.hold_s] * (
+                cfg.samples if cfg.hold_s > 0 else 0)
+            for duration in phases:
+                end = reading(duration)
+                trail = (end.lift_z_m - before.lift_z_m) - (end.lowest_z_m - before.lowest_z_m)
+                open_ = ~decided
+                # Held until the object first trails by more than the tolerance (then lost).
+                lost |= open_ & (trail > cfg.slip_tolerance_m)
+                held_strain = np.where(open_ & ~lost, np.maximum(held_strain, strains[-1]),
+                                       held_strain)
+                at.record(open_, len(strains), end.lowest_z_m - before.lowest_z_m, trail,
+                          end.time_s)
+                decided |= (held_strain > spec.strain_limit) | (trail > drop_trail)
+                if early_exit and decided.all():
+                    break
+        finally:
+            if heavier:
+                backend.set_inertial_load(0.0, 1.0)
     strain = np.array(strains)  # (R, B), one row per reading, squeezed then lifted
     rows = np.arange(len(strains))[:, None] < at.readings[None, :]
     max_strain = np.max(np.where(rows, strain, -np.inf), axis=0)

@@ -67,11 +67,19 @@ def _observations(labels: list[OracleLabel]) -> np.ndarray:
      ("net_arch", ()), ("net_arch", (64, 0)), ("force_margin", -0.1), ("n_envs", 0),
      ("seed", -3), ("prefill", "bogus"), ("warm_start", "yes"),
      ("prefill_force_factors", (1.0, -1.0)), ("action_mode", "log"),
-     ("residual_scale", 0.0), ("gamma", 1.5), ("bc_alpha", -1.0)],
+     ("residual_scale", 0.0), ("gamma", 1.5), ("bc_alpha", -1.0),
+     ("train_weight_margin", -0.1)],
 )
 def test_bad_settings_raise_naming_the_field(field, value):
     with pytest.raises(ValueError, match=rf"SB3Settings\.{field}="):
         SB3Settings(**{field: value})
+
+
+def test_the_weight_margin_reaches_training_only():
+    agent = SB3Regressor(SB3Settings(train_weight_margin=0.05), ENV_KWARGS)
+    assert agent.env_kwargs == ENV_KWARGS  # what is saved, and what scoring rebuilds
+    assert agent._train_env_kwargs["trial_settings"].lift_weight_scale == pytest.approx(1.05)
+    assert agent._train_rig.trial.lift_weight_scale == pytest.approx(1.05)
 
 
 def test_settings_round_trip_through_dict():
