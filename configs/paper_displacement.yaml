@@ -29,6 +29,7 @@ sb3:
   gamma: 0.0                # one-grasp episodes: Q is the expected one-step reward
   bc_alpha: 2.5             # TD3+BC; chosen on train-family objects (benchmarks/bench_sb3_algorithms.py, docs/sb3.md)
   total_timesteps: 3000
+  train_weight_margin: 0.10 # RL trials lift 10% more weight; chosen on held-out train-family shapes (docs/sb3.md)
   force_margin: 0.10        # the table's margin
   n_envs: 2
 supervised:
