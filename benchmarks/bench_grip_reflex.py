@@ -16,6 +16,12 @@ is the choice.
 ``--only R,G,D,F`` (repeatable) runs just those settings (grip_load_ratio, gain, decay_s,
 feed_forward_scale) instead of the grid: a check of chosen settings on another draw, e.g.
 ``--only 1.1,0.5,0.4,1 --objects 32 --seed 400``.
+
+``--confirm SEED:COUNT`` is the sturdier two-draw rule (issue 16c), fixed before it ran: the
+settings that held every object of the first draw (``--seed``, ``--objects``) meet a second
+train-family draw (seed SEED, COUNT objects, episode seeds again from ``SWEEP_EPISODE_SEED``);
+the choice is the setting that held every object of both draws with the least median grip /
+min over both draws' episodes pooled (if none held both, the highest pooled share held).
 """
 
 from __future__ import annotations
@@ -48,6 +54,29 @@ def rank_key(summary: dict) -> tuple[float, float]:
     return (-summary["success_rate"], summary["median_grip_over_min"])
 
 
+def run_settings(env: GripForceEnv, table, cfg, specs: list, points: list[dict],
+                 progress: bool, desc: str) -> list[tuple[dict, list[dict]]]:
+    """Each setting's episodes on ``specs`` (the same disturbances for every setting)."""
+    names, fmax = env.observation_names, env.max_force_n
+    out = []
+    for point in tqdm(points, desc=desc, disable=not progress):
+        settings = replace(cfg.reflex, **point)
+        reflex = SlipReflex(TableForce(table, names, fmax), settings, env.schedule.dt_s)
+        out.append((point, [run_episode(env, reflex, spec, SWEEP_EPISODE_SEED + i)
+                            for i, spec in enumerate(specs)]))
+    return out
+
+
+def print_table(rows: list[tuple[dict, dict]]) -> None:
+    print("\n| rank | " + " | ".join(GRID) + " | held | crushed | median grip / min "
+          "| p90 grip / min | slip events / episode |")
+    print("|---|" + "---|" * (len(GRID) + 5))
+    for rank, (point, s) in enumerate(rows, 1):
+        print(f"| {rank} | " + " | ".join(f"{point[k]:g}" for k in GRID)
+              + f" | {s['success_rate']:.1%} | {s['crushed']} | {s['median_grip_over_min']:.3f}"
+              f" | {s['p90_grip_over_min']:.3f} | {s['mean_slip_events']:.2f} |")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/grip_force.yaml")
@@ -55,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=300)
     ap.add_argument("--only", action="append", default=[], metavar="R,G,D,F",
                     help="these settings instead of the grid (repeatable)")
+    ap.add_argument("--confirm", default="", metavar="SEED:COUNT",
+                    help="the two-draw rule: settings that held all of the first draw meet "
+                    "this second train-family draw")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     cfg = load_grip_config(args.config)
@@ -64,30 +96,43 @@ def main(argv: list[str] | None = None) -> int:
                         progress)
     specs = draw_specs(cfg.train_family, args.objects, args.seed)
     env = GripForceEnv(backend=cfg.backend, object_family=specs, **cfg.env)
-    names, fmax = env.observation_names, env.max_force_n
     points = ([tuple(float(v) for v in text.split(",")) for text in args.only] if args.only
               else list(itertools.product(*GRID.values())))
     grid = [dict(zip(GRID, values, strict=True)) for values in points]
-    rows = []
-    for point in tqdm(grid, desc="reflex settings", disable=not progress):
-        settings = replace(cfg.reflex, **point)
-        reflex = SlipReflex(TableForce(table, names, fmax), settings, env.schedule.dt_s)
-        episodes = [run_episode(env, reflex, spec, SWEEP_EPISODE_SEED + i)
-                    for i, spec in enumerate(specs)]
-        rows.append((point, summarize(episodes)))
+    first = run_settings(env, table, cfg, specs, grid, progress, "reflex settings")
     env.close()
-    rows.sort(key=lambda r: rank_key(r[1]))
+    rows = sorted(((p, summarize(eps)) for p, eps in first), key=lambda r: rank_key(r[1]))
     print(f"{len(grid)} settings x {len(specs)} `{cfg.train_family}` objects (seed "
           f"{args.seed}), table from {cfg.train_objects} labels (seed {cfg.train_seed}); "
           f"{time.perf_counter() - t0:.0f} s")
-    print("\n| rank | " + " | ".join(GRID) + " | held | crushed | median grip / min "
-          "| p90 grip / min | slip events / episode |")
+    print_table(rows)
+    if not args.confirm:
+        print(f"\nchosen: {rows[0][0]}")
+        return 0
+    seed2, count2 = (int(v) for v in args.confirm.split(":"))
+    specs2 = draw_specs(cfg.train_family, count2, seed2)
+    held_all = [(p, eps) for p, eps in first if summarize(eps)["success_rate"] == 1.0]
+    env = GripForceEnv(backend=cfg.backend, object_family=specs2, **cfg.env)
+    second = dict((tuple(p.values()), eps) for p, eps in
+                  run_settings(env, table, cfg, specs2, [p for p, _ in held_all], progress,
+                               "second draw"))
+    env.close()
+    pooled = []
+    for p, eps in held_all:
+        eps2 = second[tuple(p.values())]
+        both = summarize(eps2)["success_rate"] == 1.0
+        pooled.append((p, summarize(eps2), summarize(eps + eps2), both))
+    pooled.sort(key=lambda r: (not r[3], rank_key(r[2])))
+    print(f"\n{len(held_all)} settings held all of the first draw; second draw: {count2} "
+          f"`{cfg.train_family}` objects (seed {seed2}); {time.perf_counter() - t0:.0f} s")
+    print("\n| rank | " + " | ".join(GRID) + " | held (2nd draw) | held (both) | crushed "
+          "(both) | median grip / min (both) | p90 grip / min (both) |")
     print("|---|" + "---|" * (len(GRID) + 5))
-    for rank, (point, s) in enumerate(rows, 1):
-        print(f"| {rank} | " + " | ".join(f"{point[k]:g}" for k in GRID)
-              + f" | {s['success_rate']:.1%} | {s['crushed']} | {s['median_grip_over_min']:.3f}"
-              f" | {s['p90_grip_over_min']:.3f} | {s['mean_slip_events']:.2f} |")
-    print(f"\nchosen: {rows[0][0]}")
+    for rank, (p, s2, s, _) in enumerate(pooled, 1):
+        print(f"| {rank} | " + " | ".join(f"{p[k]:g}" for k in GRID)
+              + f" | {s2['success_rate']:.1%} | {s['success_rate']:.1%} | {s['crushed']} "
+              f"| {s['median_grip_over_min']:.3f} | {s['p90_grip_over_min']:.3f} |")
+    print(f"\nchosen: {pooled[0][0]}")
     return 0
 
 
