@@ -3,8 +3,21 @@ action as feedback on top of it, and a behaviour-cloning warm start from the sli
 
 The policy sees scale-free features (:class:`GripTransform`: forces over the reference
 F_ref = W / (2 mu_ref), shear over W / 2, slip speeds over the reflex's threshold, log
-weight and stiffness) and acts in [-1, 1]; the env receives the absolute force
-F = F_table + ``residual_scale`` x a x F_ref, clipped to [0, ``max_force_n``].
+weight and stiffness) and acts in [-1, 1]; the env receives the absolute force, clipped to
+[0, ``max_force_n``], built on a base force F_base by the residual form:
+
+| ``residual_form`` | force |
+|---|---|
+| ``additive`` | F = F_base + ``residual_scale`` x a x F_ref |
+| ``multiplicative`` | F = F_base x exp(``residual_scale`` x a) |
+
+| ``residual_base`` | F_base |
+|---|---|
+| ``table`` | the learning table's force, constant per episode (the default; the first version) |
+| ``reflex`` | the slip reflex's own command at this step (F_base / F_ref is one more feature) |
+
+On the reflex the transform carries the reflex's state (its decaying slip boost), so action
+0 is the reflex's command exactly and RL learns only where it over- or under-grips.
 """
 
 from __future__ import annotations
@@ -18,10 +31,14 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from agents.grip_controllers import SlipReflex, TableForce, _action
-from envs.validation import POSITIVE, Bounds, check_choice, validate_fields
+from agents.grip_controllers import ReflexSettings, SlipReflex, TableForce, _action
+from envs.validation import POSITIVE, Bounds, check_choice, check_range, validate_fields
 
 ALGORITHMS = ("PPO", "SAC", "TD3")
+RESIDUAL_BASES = ("table", "reflex")
+RESIDUAL_FORMS = ("additive", "multiplicative")
+# A multiplicative residual's scale is a log factor: exp(5) = 148 x already spans any grip.
+MAX_LOG_SCALE = 5.0
 # Features are clipped to this magnitude: a policy network wants O(1) inputs.
 _FEATURE_CLIP = 10.0
 # Normalizers of the features that have no natural reference, in their SI units.
@@ -37,7 +54,11 @@ class GripSB3Settings:
     algorithm: str = "SAC"
     total_timesteps: int = 10_000
     residual_scale: float = 1.5
-    """The action ±1 moves the force by this many F_ref from the table's."""
+    """additive: the action ±1 moves the force by this many F_ref from the base force;
+    multiplicative: by the factor exp(±residual_scale)."""
+    residual_base: str = "table"
+    """What action 0 commands: ``table`` (its force) or ``reflex`` (the reflex's command)."""
+    residual_form: str = "additive"
     reference_friction: float = 0.6
     learning_rate: float = 3e-4
     gamma: float = 0.98
@@ -48,6 +69,7 @@ class GripSB3Settings:
 
     def __post_init__(self) -> None:
         check_choice("algorithm", self.algorithm, ALGORITHMS)
+        check_residual(self.residual_base, self.residual_form, self.residual_scale)
         validate_fields(self, {"total_timesteps": Bounds(0, 10**8, integer=True),
                                "residual_scale": POSITIVE, "reference_friction": POSITIVE,
                                "learning_rate": POSITIVE, "gamma": Bounds(0.0, 1.0),
@@ -56,16 +78,36 @@ class GripSB3Settings:
                                "seed": Bounds(0, 2**31, integer=True)})
 
 
+def check_residual(base: str, form: str, scale: float) -> None:
+    """Raise ``ValueError`` naming the setting unless the residual is one this module builds."""
+    check_choice("residual_base", base, RESIDUAL_BASES)
+    check_choice("residual_form", form, RESIDUAL_FORMS)
+    check_range("residual_scale", scale, POSITIVE)
+    if form == "multiplicative":
+        check_range("residual_scale", scale, Bounds(0.0, MAX_LOG_SCALE, low_inclusive=False))
+
+
 class GripTransform:
-    """Observation → features and policy action → env action, per episode."""
+    """Observation → features and policy action → env action, per episode.
+
+    With ``residual_base="reflex"`` the transform holds a :class:`SlipReflex` and
+    :meth:`features` advances it by one control step: call it once per observation, as the
+    wrapper and :class:`~agents.grip_controllers.PolicyController` do.
+    """
 
     def __init__(self, table: TableForce, observation_names: tuple[str, ...],
-                 settings: GripSB3Settings) -> None:
+                 settings: GripSB3Settings, reflex: SlipReflex | None = None) -> None:
+        self.settings = settings
+        if settings.residual_base == "reflex":
+            if reflex is None:
+                raise ValueError("residual_base='reflex' needs the reflex (reflex=SlipReflex)")
+            table = reflex.table
+        self.reflex = reflex if settings.residual_base == "reflex" else None
         self.table = table
         self.names = tuple(observation_names)
-        self.settings = settings
         self._i = {n: k for k, n in enumerate(self.names)}
-        self.size = 6 + len(self._dynamic) + 1
+        self.size = 6 + len(self._dynamic) + 1 + (self.reflex is not None)
+        self.base_force_n = math.nan
 
     _dynamic = ("palm_force_0_n", "palm_force_1_n", "shear_0_n", "shear_1_n",
                 "slip_speed_0_m_s", "slip_speed_1_m_s", "slip_total_m", "lift_height_m",
@@ -73,7 +115,11 @@ class GripTransform:
                 "time_fraction")
 
     def reset(self, obs: np.ndarray) -> None:
-        self.table.reset(obs)
+        if self.reflex is not None:
+            self.reflex.reset(obs)  # resets its table, which is self.table
+        else:
+            self.table.reset(obs)
+        self.base_force_n = self.table.force_n
         w = max(float(obs[self._i["weight_n"]]), 1e-6)
         self.weight_n = w
         self.ref_n = w / (2.0 * self.settings.reference_friction)
@@ -90,19 +136,42 @@ class GripTransform:
              g("slip_total_m") / _SLIP_TOTAL_SCALE_M, g("lift_height_m") / _LIFT_SCALE_M,
              g("command_n") / ref, g("phase_squeeze"), g("phase_lift"), g("phase_carry"),
              g("phase_hold"), g("time_fraction"), 1.0]
+        if self.reflex is not None:
+            self.base_force_n = self.reflex.force_for(obs)
+            x.append(self.base_force_n / ref)
         return np.clip(np.array(x, dtype=np.float32), -_FEATURE_CLIP, _FEATURE_CLIP)
 
     def force_n(self, action: Any) -> float:
+        """The force ``action`` commands on the base force of the last :meth:`features`."""
         a = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], -1.0, 1.0))
-        return self.table.force_n + self.settings.residual_scale * a * self.ref_n
+        s = self.settings
+        if s.residual_form == "multiplicative":
+            return self.base_force_n * math.exp(s.residual_scale * a)
+        return self.base_force_n + s.residual_scale * a * self.ref_n
 
     def to_env_action(self, action: Any, obs: np.ndarray | None = None) -> np.ndarray:
         return _action(self.force_n(action), self.table.max_force_n)
 
     def to_policy_action(self, force_n: float) -> float:
         """The policy action that commands ``force_n`` (clipped to [-1, 1])."""
-        a = (force_n - self.table.force_n) / (self.settings.residual_scale * self.ref_n)
+        s = self.settings
+        if s.residual_form == "multiplicative":
+            if self.base_force_n <= 0.0 or force_n <= 0.0:
+                return 0.0  # no factor moves a zero base; nothing to learn here
+            a = math.log(force_n / self.base_force_n) / s.residual_scale
+        else:
+            a = (force_n - self.base_force_n) / (s.residual_scale * self.ref_n)
         return float(np.clip(a, -1.0, 1.0))
+
+
+def make_transform(table: TableForce, observation_names: tuple[str, ...],
+                   settings: GripSB3Settings, reflex_settings: ReflexSettings,
+                   control_dt_s: float) -> GripTransform:
+    """The transform ``settings`` asks for; a reflex of its own (on ``table``) when the
+    residual is on the reflex."""
+    reflex = (SlipReflex(table, reflex_settings, control_dt_s)
+              if settings.residual_base == "reflex" else None)
+    return GripTransform(table, observation_names, settings, reflex)
 
 
 class GripResidualEnv(gym.Wrapper):

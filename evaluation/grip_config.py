@@ -9,7 +9,7 @@ from typing import Any
 import yaml
 
 from agents.grip_controllers import ReflexSettings
-from agents.grip_sb3 import ALGORITHMS
+from agents.grip_sb3 import ALGORITHMS, check_residual
 from envs.physics import BACKENDS
 from envs.validation import Bounds, check_choice, validate_fields
 from evaluation.config import apply_overrides, from_dict
@@ -24,6 +24,11 @@ class GripRLSettings:
     bc_episodes: int = 20
     bc_epochs: int = 300
     residual_scale: float = 1.5
+    residual_base: str = "table"
+    """What the policy's action 0 commands: ``table`` (the table's force, the first version)
+    or ``reflex`` (the slip reflex's command, its state carried; agents/grip_sb3.py)."""
+    residual_form: str = "additive"
+    """``additive`` (F_base + scale x a x F_ref) or ``multiplicative`` (F_base x exp(scale x a))."""
     learning_rate: float = 3e-4
     gamma: float = 0.98
     seed: int = 0
@@ -31,6 +36,7 @@ class GripRLSettings:
     def __post_init__(self) -> None:
         for a in self.algorithms:
             check_choice("algorithms", a, ALGORITHMS)
+        check_residual(self.residual_base, self.residual_form, self.residual_scale)
         validate_fields(self, {"total_timesteps": Bounds(0, 10**8, integer=True),
                                "bc_episodes": Bounds(0, 10**5, integer=True),
                                "bc_epochs": Bounds(0, 10**5, integer=True)})

@@ -25,9 +25,9 @@ from agents.grip_controllers import MaxForce, PolicyController, SlipReflex, Tabl
 from agents.grip_sb3 import (
     GripResidualEnv,
     GripSB3Settings,
-    GripTransform,
     behaviour_clone,
     make_model,
+    make_transform,
     reflex_demonstrations,
 )
 from agents.learning_table import LearningTable
@@ -93,11 +93,12 @@ def train_policies(cfg: GripEvalConfig, table: LearningTable, train_specs: list[
     env = GripForceEnv(backend=cfg.backend, object_family=train_specs, **cfg.env)
     for algo in tqdm(rl.algorithms, desc="SB3", disable=not progress):
         st = GripSB3Settings(algorithm=algo, total_timesteps=rl.total_timesteps,
-                             residual_scale=rl.residual_scale, learning_rate=rl.learning_rate,
+                             residual_scale=rl.residual_scale, residual_base=rl.residual_base,
+                             residual_form=rl.residual_form, learning_rate=rl.learning_rate,
                              gamma=rl.gamma, bc_episodes=rl.bc_episodes, bc_epochs=rl.bc_epochs,
                              seed=rl.seed)
-        transform = GripTransform(TableForce(table, env.observation_names, env.max_force_n),
-                                  env.observation_names, st)
+        transform = make_transform(TableForce(table, env.observation_names, env.max_force_n),
+                                   env.observation_names, st, cfg.reflex, env.schedule.dt_s)
         wrapped = GripResidualEnv(env, transform)
         model = make_model(Monitor(wrapped), st)
         t0 = time.perf_counter()
@@ -168,7 +169,8 @@ def run(cfg: GripEvalConfig, out: Path, progress: bool = True) -> dict[str, Any]
         MaxForce(),
     ]
     for algo, (model, st) in models.items():
-        transform = GripTransform(TableForce(table, names, fmax), names, st)
+        transform = make_transform(TableForce(table, names, fmax), names, st, cfg.reflex,
+                                   env.schedule.dt_s)
         controllers.append(PolicyController(f"sb3_{algo.lower()}", model, transform))
     t0 = time.perf_counter()
     per_object: dict[str, list[dict[str, Any]]] = {c.name: [] for c in controllers}
