@@ -10,14 +10,16 @@ test_seed: 7
 episode_seed: 1000         # episode i: seed episode_seed + i, the same for every controller
 oracle_batch_size: 8
 reflex:
-  # grip_load_ratio, gain, decay_s and feed_forward_scale were chosen by
-  # benchmarks/bench_grip_reflex.py on 16 TRAIN-family objects (seed 300, not the table's
-  # 24 and never the unseen test objects), by the rule fixed before it ran: the highest
-  # share held, then the least median grip / min (90 settings; docs/grip_force.md).
-  grip_load_ratio: 1.1     # grip = ratio x shear / mu once the load is carried
+  # grip_load_ratio, gain, decay_s and feed_forward_scale were chosen on TRAIN-family objects
+  # only (never the unseen test objects) by the two-draw rule fixed before it ran (issue 16c,
+  # docs/grip_force.md): `benchmarks/bench_grip_reflex.py --confirm 400:32` runs the
+  # 90-setting grid on 16 objects (seed 300); the 31 that held all 16 meet 32 more (seed 400);
+  # the choice held every one of the 48, with the least pooled median grip / min (1.42).
+  # (The one-draw rule had picked 1.1 / 0.5 / 0.4, which lost 1 of the 32.)
+  grip_load_ratio: 1.3     # grip = ratio x shear / mu once the load is carried
   friction: 0.6            # the families' documented friction
-  gain: 0.5                # slip event: + gain x W / (2 mu), decaying
-  decay_s: 0.4
+  gain: 1.0                # slip event: + gain x W / (2 mu), decaying
+  decay_s: 0.1
   feed_forward_scale: 1.0  # x the table's force through squeeze and lift
   slip_speed_m_s: 0.01
 rl:
