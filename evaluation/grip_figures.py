@@ -40,6 +40,15 @@ def results_table(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _residual_text(rl: dict[str, Any]) -> str:
+    """What the policy's action 0 commands; results made before the option say nothing."""
+    if "residual_base" not in rl:
+        return ""
+    k = f"{rl['residual_scale']:g}"
+    law = f"F_base + {k} a F_ref" if rl["residual_form"] == "additive" else f"F_base exp({k} a)"
+    return f", the action a residual on the {rl['residual_base']}'s force ({law})"
+
+
 def report_markdown(results: dict[str, Any]) -> str:
     p, cfg, t = results["provenance"], results["config"], results["timings"]
     n = next(iter(results["summary"].values()))["episodes"]
@@ -52,7 +61,8 @@ def report_markdown(results: dict[str, Any]) -> str:
         "per controller with the same disturbances; table from "
         f"{results['table_entries']} `{cfg['train_family']}` oracle labels; SB3 "
         f"{', '.join(cfg['rl']['algorithms'])} at {cfg['rl']['total_timesteps']} steps each "
-        f"after a BC warm start from {cfg['rl']['bc_episodes']} reflex episodes. Grip / min is "
+        f"after a BC warm start from {cfg['rl']['bc_episodes']} reflex episodes"
+        f"{_residual_text(cfg['rl'])}. Grip / min is "
         "the time-averaged grip force over the time-averaged quasi-static minimum "
         "load(t) / (2 mu) from lift to end, over successful episodes.", "",
         results_table(results), "",
