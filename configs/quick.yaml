@@ -23,6 +23,7 @@ sb3:
   residual_scale: 0.5       # the policy reaches x0.61 ... x1.65 of the prior
   gamma: 0.0                # one-grasp episodes: Q is the expected one-step reward
   total_timesteps: 300
+  train_weight_margin: 0.10 # RL trials lift 10% more weight; chosen on held-out train-family shapes (docs/sb3.md)
   n_envs: 2
 evaluate:
   objects: unseen
