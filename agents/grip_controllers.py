@@ -23,7 +23,7 @@ import numpy as np
 
 from agents.learning_table import LearningTable
 from envs.squeeze_lift import command_to_action
-from envs.validation import NON_NEGATIVE, POSITIVE, Bounds, validate_fields
+from envs.validation import NON_NEGATIVE, POSITIVE, Bounds, check_bool, validate_fields
 
 
 class GripController(Protocol):
@@ -97,13 +97,22 @@ class ReflexSettings:
     """Feed-forward until the sensed shear carries this fraction of the weight."""
     feed_forward_scale: float = 1.0
     """The feed-forward force through squeeze and lift, as a multiple of the table's."""
+    refractory_s: float = 0.0
+    """After a boost, slip events add no further boost for this long (rounded to whole
+    control steps): slip read on consecutive steps is one event, not a stack of boosts.
+    0 (the first version) boosts on every step that slips."""
+    boost_in_squeeze: bool = True
+    """Whether slip events in the squeeze add a boost. The palms closing on the object on
+    the ground read as slip; false ignores them (nothing is lifted yet)."""
 
     def __post_init__(self) -> None:
+        check_bool("ReflexSettings.boost_in_squeeze", self.boost_in_squeeze)
         validate_fields(self, {"grip_load_ratio": Bounds(1.0, 10.0),
                                "friction": Bounds(0.0, 10.0, low_inclusive=False),
                                "gain": NON_NEGATIVE, "decay_s": POSITIVE,
                                "slip_speed_m_s": POSITIVE, "load_sensed_n": Bounds(0.0, 1.0),
-                               "feed_forward_scale": Bounds(0.0, 10.0)})
+                               "feed_forward_scale": Bounds(0.0, 10.0),
+                               "refractory_s": Bounds(0.0, 10.0)})
 
 
 class SlipReflex:
@@ -114,7 +123,8 @@ class SlipReflex:
     to stick; the command is ``grip_load_ratio`` x the larger palm's need, never below
     the feed-forward during the lift (it covers the lift's acceleration).
     A slip event (either palm's slip speed above ``slip_speed_m_s``) adds ``gain`` x W / (2
-    mu) to a boost that decays exponentially with ``decay_s``.
+    mu) to a boost that decays exponentially with ``decay_s``, unless it comes within
+    ``refractory_s`` of the last boost, or in the squeeze when ``boost_in_squeeze`` is false.
     """
 
     name = "slip_reflex"
@@ -125,12 +135,15 @@ class SlipReflex:
         self.dt_s = float(control_dt_s)
         self._names = table._names
         self._decay = math.exp(-self.dt_s / settings.decay_s)
+        self._refractory_steps = round(settings.refractory_s / self.dt_s)
         self.boost_n = 0.0
+        self._steps_since_boost = self._refractory_steps
         self.force_n = math.nan
 
     def reset(self, obs: np.ndarray) -> None:
         self.table.reset(obs)
         self.boost_n = 0.0
+        self._steps_since_boost = self._refractory_steps  # the first event boosts
         self.weight_n = self._names(obs, "weight_n")
 
     def force_for(self, obs: np.ndarray) -> float:
@@ -138,8 +151,12 @@ class SlipReflex:
         reference = self.weight_n / (2.0 * s.friction)
         slip = max(n(obs, "slip_speed_0_m_s"), n(obs, "slip_speed_1_m_s"))
         self.boost_n *= self._decay
-        if slip > s.slip_speed_m_s:
+        self._steps_since_boost += 1
+        event = slip > s.slip_speed_m_s and (s.boost_in_squeeze
+                                             or n(obs, "phase_squeeze") <= 0)
+        if event and self._steps_since_boost >= self._refractory_steps:
             self.boost_n += s.gain * reference
+            self._steps_since_boost = 0
         shear = max(n(obs, "shear_0_n"), n(obs, "shear_1_n"))
         carried = n(obs, "shear_0_n") + n(obs, "shear_1_n") >= s.load_sensed_n * self.weight_n
         feed_forward = s.feed_forward_scale * self.table.force_n
