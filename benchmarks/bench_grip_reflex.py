@@ -22,6 +22,11 @@ settings that held every object of the first draw (``--seed``, ``--objects``) me
 train-family draw (seed SEED, COUNT objects, episode seeds again from ``SWEEP_EPISODE_SEED``);
 the choice is the setting that held every object of both draws with the least median grip /
 min over both draws' episodes pooled (if none held both, the highest pooled share held).
+
+``--grid 16d`` is issue 16d's grid, with the reflex's refractory time and its squeeze switch
+(``refractory_s``, ``boost_in_squeeze``; ``--only`` then takes six values, the switch as
+1 or 0). Issue 16d ran it by the same two-draw rule on fresh draws:
+``--grid 16d --seed 600 --confirm 610:32``.
 """
 
 from __future__ import annotations
@@ -47,6 +52,13 @@ GRID = {"grip_load_ratio": (1.05, 1.1, 1.2, 1.3, 1.5),
         "gain": (0.25, 0.5, 1.0),
         "decay_s": (0.1, 0.2, 0.4),
         "feed_forward_scale": (0.9, 1.0)}
+GRID_16D = {"grip_load_ratio": (1.05, 1.1, 1.2, 1.3, 1.5),
+            "gain": (0.5, 1.0),
+            "decay_s": (0.1, 0.2, 0.4),
+            "feed_forward_scale": (1.0,),
+            "refractory_s": (0.0, 0.1),
+            "boost_in_squeeze": (True, False)}
+GRIDS = {"16c": GRID, "16d": GRID_16D}
 
 
 def rank_key(summary: dict) -> tuple[float, float]:
@@ -67,12 +79,21 @@ def run_settings(env: GripForceEnv, table, cfg, specs: list, points: list[dict],
     return out
 
 
-def print_table(rows: list[tuple[dict, dict]]) -> None:
-    print("\n| rank | " + " | ".join(GRID) + " | held | crushed | median grip / min "
+def parse_only(text: str, keys: list[str]) -> tuple:
+    """One ``--only`` setting: floats, the squeeze switch as 1 or 0."""
+    values = text.split(",")
+    if len(values) != len(keys):
+        raise ValueError(f"--only {text!r}: {len(keys)} values needed ({', '.join(keys)})")
+    return tuple(bool(int(v)) if k == "boost_in_squeeze" else float(v)
+                 for k, v in zip(keys, values, strict=True))
+
+
+def print_table(rows: list[tuple[dict, dict]], grid: dict) -> None:
+    print("\n| rank | " + " | ".join(grid) + " | held | crushed | median grip / min "
           "| p90 grip / min | slip events / episode |")
-    print("|---|" + "---|" * (len(GRID) + 5))
+    print("|---|" + "---|" * (len(grid) + 5))
     for rank, (point, s) in enumerate(rows, 1):
-        print(f"| {rank} | " + " | ".join(f"{point[k]:g}" for k in GRID)
+        print(f"| {rank} | " + " | ".join(f"{point[k]:g}" for k in grid)
               + f" | {s['success_rate']:.1%} | {s['crushed']} | {s['median_grip_over_min']:.3f}"
               f" | {s['p90_grip_over_min']:.3f} | {s['mean_slip_events']:.2f} |")
 
@@ -87,8 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--confirm", default="", metavar="SEED:COUNT",
                     help="the two-draw rule: settings that held all of the first draw meet "
                     "this second train-family draw")
+    ap.add_argument("--grid", choices=tuple(GRIDS), default="16c")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
+    keys = list(GRIDS[args.grid])
     cfg = load_grip_config(args.config)
     progress = not args.no_progress
     t0 = time.perf_counter()
@@ -96,16 +119,16 @@ def main(argv: list[str] | None = None) -> int:
                         progress)
     specs = draw_specs(cfg.train_family, args.objects, args.seed)
     env = GripForceEnv(backend=cfg.backend, object_family=specs, **cfg.env)
-    points = ([tuple(float(v) for v in text.split(",")) for text in args.only] if args.only
-              else list(itertools.product(*GRID.values())))
-    grid = [dict(zip(GRID, values, strict=True)) for values in points]
+    points = ([parse_only(text, keys) for text in args.only] if args.only
+              else list(itertools.product(*GRIDS[args.grid].values())))
+    grid = [dict(zip(keys, values, strict=True)) for values in points]
     first = run_settings(env, table, cfg, specs, grid, progress, "reflex settings")
     env.close()
     rows = sorted(((p, summarize(eps)) for p, eps in first), key=lambda r: rank_key(r[1]))
     print(f"{len(grid)} settings x {len(specs)} `{cfg.train_family}` objects (seed "
           f"{args.seed}), table from {cfg.train_objects} labels (seed {cfg.train_seed}); "
           f"{time.perf_counter() - t0:.0f} s")
-    print_table(rows)
+    print_table(rows, GRIDS[args.grid])
     if not args.confirm:
         print(f"\nchosen: {rows[0][0]}")
         return 0
@@ -125,11 +148,11 @@ def main(argv: list[str] | None = None) -> int:
     pooled.sort(key=lambda r: (not r[3], rank_key(r[2])))
     print(f"\n{len(held_all)} settings held all of the first draw; second draw: {count2} "
           f"`{cfg.train_family}` objects (seed {seed2}); {time.perf_counter() - t0:.0f} s")
-    print("\n| rank | " + " | ".join(GRID) + " | held (2nd draw) | held (both) | crushed "
+    print("\n| rank | " + " | ".join(keys) + " | held (2nd draw) | held (both) | crushed "
           "(both) | median grip / min (both) | p90 grip / min (both) |")
-    print("|---|" + "---|" * (len(GRID) + 5))
+    print("|---|" + "---|" * (len(keys) + 5))
     for rank, (p, s2, s, _) in enumerate(pooled, 1):
-        print(f"| {rank} | " + " | ".join(f"{p[k]:g}" for k in GRID)
+        print(f"| {rank} | " + " | ".join(f"{p[k]:g}" for k in keys)
               + f" | {s2['success_rate']:.1%} | {s['success_rate']:.1%} | {s['crushed']} "
               f"| {s['median_grip_over_min']:.3f} | {s['p90_grip_over_min']:.3f} |")
     print(f"\nchosen: {pooled[0][0]}")
