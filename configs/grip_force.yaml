@@ -10,18 +10,22 @@ test_seed: 7
 episode_seed: 1000         # episode i: seed episode_seed + i, the same for every controller
 oracle_batch_size: 8
 reflex:
-  # grip_load_ratio, gain, decay_s and feed_forward_scale were chosen on TRAIN-family objects
-  # only (never the unseen test objects) by the two-draw rule fixed before it ran (issue 16c,
-  # docs/grip_force.md): `benchmarks/bench_grip_reflex.py --confirm 400:32` runs the
-  # 90-setting grid on 16 objects (seed 300); the 31 that held all 16 meet 32 more (seed 400);
-  # the choice held every one of the 48, with the least pooled median grip / min (1.42).
-  # (The one-draw rule had picked 1.1 / 0.5 / 0.4, which lost 1 of the 32.)
-  grip_load_ratio: 1.3     # grip = ratio x shear / mu once the load is carried
+  # Chosen on TRAIN-family objects only (never the unseen test objects) by the two-draw rule
+  # fixed before it ran, on fresh draws (issue 16d, docs/grip_force.md):
+  # `benchmarks/bench_grip_reflex.py --grid 16d --seed 600 --confirm 610:32` runs 120 settings
+  # (with the refractory time and the squeeze switch) on 16 objects (seed 600); the 11 that
+  # held all 16 meet 32 more (seed 610); the choice held every one of the 48, with the least
+  # pooled median grip / min (1.54). boost_in_squeeze true and false tied exactly (1.538);
+  # the grid's order (the default, true) broke the tie. The 16c choice (1.3 / 1.0 / 0.1, no
+  # refractory time) held 15 of the first 16.
+  grip_load_ratio: 1.5     # grip = ratio x shear / mu once the load is carried
   friction: 0.6            # the families' documented friction
   gain: 1.0                # slip event: + gain x W / (2 mu), decaying
   decay_s: 0.1
   feed_forward_scale: 1.0  # x the table's force through squeeze and lift
   slip_speed_m_s: 0.01
+  refractory_s: 0.1        # slip within 0.1 s of a boost adds none (no stacked boosts)
+  boost_in_squeeze: true
 rl:
   algorithms: [PPO, SAC, TD3]
   total_timesteps: 10000
