@@ -31,15 +31,16 @@ rl:
   total_timesteps: 10000
   bc_episodes: 20
   bc_epochs: 300
-  # The policy's residual: on the table's force (additive, +-1.5 F_ref), chosen by
-  # benchmarks/bench_grip_rl.py on 32 held-out TRAIN-family objects (seed 500; never the unseen
-  # test objects) by the rule fixed before it ran (held every object, then least median
-  # grip / min): table/additive SAC held 32/32 at 1.70; every residual on the reflex
-  # (additive 0.5, multiplicative 0.5, SAC also at 20 000 steps) lost at least 1 of the 32
-  # (docs/grip_force.md).
-  residual_base: table
-  residual_form: additive
-  residual_scale: 1.5
+  # The policy's residual: on the slip reflex's command, multiplicative (F_reflex x exp(0.5 a)),
+  # chosen by benchmarks/bench_grip_rl.py on 32 held-out TRAIN-family objects drawn fresh for
+  # it (seed 700; never the unseen test objects), SAC in every variant, by the rule fixed
+  # before it ran (held every object, then least median grip / min; issue 16d,
+  # docs/grip_force.md): reflex/multiplicative 0.5 held 32/32 at 1.533, reflex/additive 0.5
+  # 32/32 at 1.550, table/additive 1.5 (the earlier choice) 32/32 at 1.579; the reflex itself
+  # 32/32 at 1.551.
+  residual_base: reflex
+  residual_form: multiplicative
+  residual_scale: 0.5
   learning_rate: 0.0003
   gamma: 0.98
   seed: 0
