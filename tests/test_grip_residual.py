@@ -27,6 +27,9 @@ SHORT = GripSchedule(squeeze_s=0.06, lift_s=0.14, carry_s=0.2, hold_s=0.1, verti
 TABLE_N = 1.5
 # A reflex that slips, boosts and decays within SHORT's 25 steps: every term of its law acts.
 REFLEX = ReflexSettings(grip_load_ratio=1.1, gain=0.5, decay_s=0.1)
+# The same with the options against stacked boosts: the transform's reflex carries their state.
+REFLEX_REFRACTORY = ReflexSettings(grip_load_ratio=1.1, gain=0.5, decay_s=0.1, refractory_s=0.06,
+                                   boost_in_squeeze=False)
 
 
 class _FixedTable:
@@ -72,11 +75,12 @@ def episode(env, controller) -> tuple[list[np.ndarray], str]:
 
 
 @pytest.mark.parametrize("form", ["additive", "multiplicative"])
-def test_action_zero_on_the_reflex_is_the_reflex_exactly(env, form):
-    reflex = SlipReflex(table_force(env), REFLEX, env.schedule.dt_s)
+@pytest.mark.parametrize("settings", [REFLEX, REFLEX_REFRACTORY], ids=["first", "refractory"])
+def test_action_zero_on_the_reflex_is_the_reflex_exactly(env, form, settings):
+    reflex = SlipReflex(table_force(env), settings, env.schedule.dt_s)
     expected, outcome = episode(env, reflex)
     st = GripSB3Settings(residual_base="reflex", residual_form=form, residual_scale=0.5)
-    transform = make_transform(table_force(env), env.observation_names, st, REFLEX,
+    transform = make_transform(table_force(env), env.observation_names, st, settings,
                                env.schedule.dt_s)
     got, outcome_0 = episode(env, PolicyController("zero", _Zero(), transform))
     assert len(got) == len(expected) == 25
