@@ -22,6 +22,15 @@ def _git(*args: str) -> str | None:
     return out.stdout.strip()
 
 
+def _interpreter_args(script: Path) -> list[str]:
+    """How to run ``script`` again from the repository root: a module of a package (run as
+    ``python -m``, which is how its own imports resolve) by its dotted name, else its path."""
+    if (not script.is_absolute() and script.suffix == ".py" and len(script.parts) > 1
+            and (ROOT / script.parent / "__init__.py").is_file()):
+        return ["python", "-m", ".".join(script.with_suffix("").parts)]
+    return ["python", str(script)]
+
+
 def provenance(argv: list[str] | None = None) -> dict[str, Any]:
     """``{"command", "commit", "dirty"}`` for this process (commit None outside git)."""
     args = sys.argv if argv is None else argv
@@ -31,6 +40,6 @@ def provenance(argv: list[str] | None = None) -> dict[str, Any]:
     except ValueError:
         pass
     status = _git("status", "--porcelain", "--untracked-files=no")
-    return {"command": shlex.join(["python", str(script), *args[1:]]),
+    return {"command": shlex.join([*_interpreter_args(script), *args[1:]]),
             "commit": _git("rev-parse", "--short=12", "HEAD"),
             "dirty": bool(status) if status is not None else None}

@@ -41,3 +41,15 @@ def test_every_figure_the_readme_shows_exists():
     assert links
     missing = [link for link in links if not (README.parent / link).is_file()]
     assert not missing, missing
+
+
+def test_provenance_names_a_command_that_runs_from_the_root():
+    from evaluation.provenance import ROOT, provenance
+
+    module = provenance([str(ROOT / "evaluation" / "grip_force_eval.py"), "--config", "c.yaml"])
+    assert module["command"] == "python -m evaluation.grip_force_eval --config c.yaml"
+    assert provenance([str(ROOT / "train.py"), "--out", "r"])["command"] == (
+        "python train.py --out r")
+    # benchmarks/ is no package: its scripts put the root on sys.path themselves
+    assert provenance([str(ROOT / "benchmarks" / "bench_speed.py")])["command"] == (
+        "python benchmarks/bench_speed.py")
