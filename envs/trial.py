@@ -42,7 +42,13 @@ import numpy as np
 
 from envs.lattice import Lattice
 from envs.objects import ObjectSpec
-from envs.physics.base import GraspBackend, Sensors, SimulationDiverged, lift_peak_accel_m_s2
+from envs.physics.base import (
+    CarryBackend,
+    GraspBackend,
+    Sensors,
+    SimulationDiverged,
+    lift_peak_accel_m_s2,
+)
 from envs.validation import FRACTION, NON_NEGATIVE, POSITIVE, Bounds, validate_fields
 
 OUTCOMES = ("success", "slipped", "dropped", "crushed", "diverged")
@@ -196,9 +202,9 @@ def grasp_trial(
     if control_mode not in CONTROL_MODES:
         raise ValueError(f"control_mode={control_mode!r} is unknown; allowed: {CONTROL_MODES}")
     cfg = settings or TrialSettings()
-    if cfg.lift_weight_scale != 1.0 and not hasattr(backend, "set_inertial_load"):
-        raise ValueError(f"lift_weight_scale={cfg.lift_weight_scale!r} needs a backend with"
-                         f" set_inertial_load; {type(backend).__name__} has none")
+    if cfg.lift_weight_scale != 1.0 and not isinstance(backend, CarryBackend):
+        raise ValueError(f"lift_weight_scale={cfg.lift_weight_scale!r} needs a CarryBackend"
+                         f" (set_inertial_load); {type(backend).__name__} is none")
     b = backend.batch_size
     cmd = np.broadcast_to(np.asarray(command, dtype=float), (b,)).copy()
     if not np.all(np.isfinite(cmd)) or np.any(cmd < 0):
