@@ -71,7 +71,7 @@ class GripSB3Settings:
         check_choice("algorithm", self.algorithm, ALGORITHMS)
         check_residual(self.residual_base, self.residual_form, self.residual_scale)
         validate_fields(self, {"total_timesteps": Bounds(0, 10**8, integer=True),
-                               "residual_scale": POSITIVE, "reference_friction": POSITIVE,
+                               "reference_friction": POSITIVE,
                                "learning_rate": POSITIVE, "gamma": Bounds(0.0, 1.0),
                                "bc_episodes": Bounds(0, 10**5, integer=True),
                                "bc_epochs": Bounds(0, 10**5, integer=True),
