@@ -28,6 +28,7 @@ Use (train.py)::
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import logging
@@ -133,10 +134,9 @@ class SB3Regressor:
         self._train_env_kwargs = training_env_kwargs(self.env_kwargs,
                                                      settings.train_weight_margin)
         """The RL envs' and the pre-fill's kwargs: the saved ones, with the weight margin."""
-        train_env = (probe_env if self._train_env_kwargs == self.env_kwargs
-                     else SqueezeLiftEnv(**self._train_env_kwargs))
-        self._train_rig = train_env.rig_setup
-        train_env.close()
+        self._train_rig = dataclasses.replace(
+            probe_env.rig_setup,
+            trial=self._train_env_kwargs.get("trial_settings") or probe_env.rig_setup.trial)
         probe_env.close()
         self._model: BaseAlgorithm | None = None
         self._vecnorm: VecNormalize | None = None
