@@ -10,9 +10,10 @@ Rows (docs/speed.md explains each):
   8, 32, undamped and damped: the median of ``--repeats`` runs, in *process* CPU time
   (one thread), so other jobs on the machine count less; then B = 32 on two threads of
   one process against two processes of B = 16 (wall time, both cores);
-* grasp trials/s of the 27-particle cube: particles B = 1 and B = 8, PyBullet, MuJoCo
-  flexcomp (``benchmarks/bench_mujoco.py``), and the ratios to PyBullet;
-* oracle labels/s (``min_grasp_force``, 27 and 125 particles, B = 1; PyBullet 27 nodes);
+* grasp trials/s of the 27-particle cube: particles B = 1, B = 8 (one thread and two),
+  PyBullet, MuJoCo flexcomp (``benchmarks/bench_mujoco.py``), and the ratios to PyBullet;
+* oracle labels/s (``min_grasp_force``, 27 and 125 particles, B = 1, serial and with a
+  spare backend guessing the next trial on the other core; PyBullet 27 nodes);
 * the static stiffness D each model gives for the same nominal k (particles: the exact
   solve; PyBullet: a fine quasi-static probe) or the same nominal E (MuJoCo);
 * env episodes/s with fresh objects (reset = probe, then one grasp): one env, and 8 envs
@@ -120,6 +121,21 @@ def _trial_rate(be, spec: ObjectSpec, forces, lat, repeats: int) -> tuple[float,
     return be.batch_size / statistics.median(times), out
 
 
+def _label_pair(lat, repeats: int) -> tuple[float, float, object]:
+    """Median wall seconds of one oracle label of the cube at B = 1, serial and with a spare
+    backend speculating (``envs.oracle_speculation``), alternating which goes first."""
+    be, spare = ParticleBackend(1), ParticleBackend(1)
+    res = min_grasp_force(be, CUBE, lattice=lat)
+    min_grasp_force(be, CUBE, lattice=lat, spare=spare)
+    times: dict[bool, list[float]] = {False: [], True: []}
+    for i in range(max(3, repeats)):
+        for speculate in ((False, True) if i % 2 == 0 else (True, False)):
+            t0 = time.perf_counter()
+            min_grasp_force(be, CUBE, lattice=lat, spare=spare if speculate else None)
+            times[speculate].append(time.perf_counter() - t0)
+    return statistics.median(times[False]), statistics.median(times[True]), res
+
+
 def trials_and_labels(rows: list[str], repeats: int, mujoco: bool) -> None:
     from envs.physics.bullet import BulletBackend
 
@@ -138,6 +154,10 @@ def trials_and_labels(rows: list[str], repeats: int, mujoco: bool) -> None:
          f"{out1[0].outcome}; {p1 / bullet_rate:.0f}x PyBullet")
     _row(rows, "trials/s, 27 particles, B=8", f"{p8:.1f}", ">= 100x PyBullet",
          f"{p8 / bullet_rate:.0f}x PyBullet: {'met' if p8 / bullet_rate >= 100 else 'missed'}")
+    p8t, _ = _trial_rate(ParticleBackend(8, threads=2), CUBE, np.full(8, TRIAL_FORCE_N), lat27,
+                         repeats)
+    _row(rows, "trials/s, 27 particles, B=8 on 2 threads (both cores)", f"{p8t:.1f}", "",
+         f"{p8t / bullet_rate:.0f}x PyBullet on one core")
     _row(rows, "trials/s, PyBullet, 27 nodes", f"{bullet_rate:.2f}", "", bullet_out[0].outcome)
     if mujoco:
         import bench_mujoco
@@ -158,21 +178,16 @@ def trials_and_labels(rows: list[str], repeats: int, mujoco: bool) -> None:
                  f"{d_particle:.0f} / {face:.0f} N/m", "",
                  f"MuJoCo through its soft contacts: {palm:.0f} N/m")
     for alpha, name in ((ALPHA_27, "27"), (ALPHA_125, "125")):
-        lat = discretize(CUBE, alpha_m=alpha)
-        be = ParticleBackend(1)
-        min_grasp_force(be, CUBE, lattice=lat)
-        times = []
-        for _ in range(max(1, repeats // 2)):
-            t0 = time.perf_counter()
-            res = min_grasp_force(be, CUBE, lattice=lat)
-            times.append(time.perf_counter() - t0)
-        label_s = statistics.median(times)
+        serial_s, spare_s, res = _label_pair(discretize(CUBE, alpha_m=alpha), repeats)
         target = "<= 0.5 s" if name == "125" else ""
-        _row(rows, f"oracle label, {name} particles, B=1", f"{label_s:.2f} s"
-             f" ({1 / label_s:.1f} labels/s)", target,
-             f"{len(res.trials)} trials" + (f"; {'met' if label_s <= 0.5 else 'missed'}"
-                                            if target else
-                                            f"; {bullet_label_s / label_s:.0f}x PyBullet"))
+        for label_s, how, note in (
+                (serial_s, "B=1", f"{bullet_label_s / serial_s:.0f}x PyBullet"),
+                (spare_s, "B=1 + a spare guessing the next trial (both cores)",
+                 f"{serial_s / spare_s:.2f}x the serial label, same trials")):
+            _row(rows, f"oracle label, {name} particles, {how}", f"{label_s:.2f} s"
+                 f" ({1 / label_s:.1f} labels/s)", target,
+                 f"{len(res.trials)} trials; " + (
+                     f"{'met' if label_s <= 0.5 else 'missed'}; " if target else "") + note)
     _row(rows, "oracle label, PyBullet, 27 nodes", f"{bullet_label_s:.1f} s", "",
          f"{len(bullet_label.trials)} trials")
     from envs.rig import RigSetup

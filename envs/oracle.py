@@ -23,6 +23,7 @@ bracket.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -159,6 +160,7 @@ def min_grasp_force(
     control_mode: str = "force",
     start: float | None = None,
     early_exit: bool = True,
+    spare: GraspBackend | None = None,
 ) -> OracleResult:
     """The paper's iterative lifting: the smallest squeeze force that lifts ``spec``, and the
     window above it (module docstring). A batched backend tries ``batch_size`` forces per
@@ -167,7 +169,11 @@ def min_grasp_force(
     ``control_mode="displacement"`` searches the palm travel (m) the same way, from ``start``
     (required there: e.g. the Coulomb force over the measured D) up to ``max_travel_m``; the
     result's ``force_n`` is then the smallest travel that lifted it. ``early_exit`` is
-    :func:`envs.trial.grasp_trial`'s (off: every trial runs to its end; for benchmarks)."""
+    :func:`envs.trial.grasp_trial`'s (off: every trial runs to its end; for benchmarks).
+
+    ``spare``, a second backend of one copy beside a ``backend`` of one, runs a guess of
+    the next trial while ``backend`` runs the current one, on another core
+    (``envs.oracle_speculation``): the same result, trial for trial, in less wall time."""
     trial = trial or TrialSettings()
     cfg = settings or OracleSettings()
     if tol is not None:
@@ -182,10 +188,32 @@ def min_grasp_force(
             raise ValueError(f"start={start!r}: a displacement search needs a travel > 0 to"
                              " start from")
         cap, unit, noun, force = cfg.max_travel_m, "m", "travel", cfg.start_fraction * start
+
+    def run_on(be: GraspBackend, forces: list[float]) -> list[GraspOutcome]:
+        return _run_batch(be, spec, forces, trial, lattice, control_mode, early_exit)
+
+    def search(run_trials: RunTrials) -> OracleResult:
+        return _search(run_trials, cfg, b, force, cap, unit, noun)
+
+    if spare is None:
+        return search(lambda forces: run_on(backend, forces))
+    from envs.oracle_speculation import speculative_search
+
+    return speculative_search(search, run_on, backend, spare)
+
+
+RunTrials = Callable[[list[float]], list[GraspOutcome]]
+"""Runs a list of commands, one outcome each, in order."""
+
+
+def _search(run_trials: RunTrials, cfg: OracleSettings, b: int, force: float, cap: float,
+            unit: str, noun: str) -> OracleResult:
+    """The search itself (module docstring), from ``force`` up to ``cap``, ``b`` commands
+    per pass; it sees the trials only through ``run_trials``."""
     trials: list[GraspOutcome] = []
 
     def run(forces: list[float]) -> list[GraspOutcome]:
-        res = _run_batch(backend, spec, forces, trial, lattice, control_mode, early_exit)
+        res = run_trials(forces)
         trials.extend(res)
         return res
 

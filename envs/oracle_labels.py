@@ -14,7 +14,7 @@ import hashlib
 import json
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -174,8 +174,10 @@ def _travel_label(spec: ObjectSpec, obs: np.ndarray, res: OracleResult,
                        tuple(sorted((t.command, t.outcome) for t in res.trials)))
 
 
-def _probe_and_search(env: SqueezeLiftEnv, job: LabelJob) -> tuple[OracleLabel, bool]:
-    """The label of ``job.spec`` and whether it may be cached (not a failure's label)."""
+def _probe_and_search(env: SqueezeLiftEnv, job: LabelJob, speculate: bool = False
+                      ) -> tuple[OracleLabel, bool]:
+    """The label of ``job.spec`` and whether it may be cached (not a failure's label);
+    ``speculate``: the oracle guesses its next trial on a spare backend (the same label)."""
     stage = "the probe"
     try:
         obs, info = env.reset(seed=noise_seed(job.spec), options={"object": job.spec})
@@ -187,7 +189,7 @@ def _probe_and_search(env: SqueezeLiftEnv, job: LabelJob) -> tuple[OracleLabel, 
                 job.spec.friction, mass_kg=job.spec.mass_kg,
                 accel_m_s2=env.trial_settings.lift_peak_accel_m_s2()), d))
         res = env.rig_setup.min_grasp_force(job.spec, job.oracle, job.oracle_batch_size,
-                                            env.control_mode, start)
+                                            env.control_mode, start, speculate)
     except Exception as exc:  # noqa: BLE001 - one object's failure, reported with it
         why = f"{stage} failed: {type(exc).__name__}: {exc}"
         return _failed_label(job.spec, env.observation_space.shape, why), False
@@ -212,6 +214,8 @@ class _LabelContext:
     env_kwargs: dict[str, Any]
     oracle_batch_size: int
     oracle: OracleSettings
+    speculate: bool = False
+    """One label in this process: its oracle's next trial guessed on the other core."""
 
 
 def _label_spec(ctx: _LabelContext, spec: ObjectSpec) -> tuple[OracleLabel, bool]:
@@ -219,7 +223,7 @@ def _label_spec(ctx: _LabelContext, spec: ObjectSpec) -> tuple[OracleLabel, bool
     env = SqueezeLiftEnv(**ctx.env_kwargs)
     try:
         return _probe_and_search(env, LabelJob(spec, ctx.env_kwargs, ctx.oracle_batch_size,
-                                               ctx.oracle, None))
+                                               ctx.oracle, None), ctx.speculate)
     finally:
         env.close()
 
@@ -244,7 +248,8 @@ def label_objects(
     failed for good (Ray) is an infeasible label naming why, and is not cached. In one local
     process the particle backend labels ``LOCKSTEP_WIDTH`` objects at a time in lockstep
     (``envs.physics.ragged.lockstep_map``): the same labels, their stepping shared over the
-    cores.
+    cores; a lone label guesses its oracle's next trial on the other core instead
+    (``envs.oracle_speculation``).
     """
     ctx = _LabelContext(dict(env_kwargs), oracle_batch_size, oracle or OracleSettings())
     env = SqueezeLiftEnv(**env_kwargs)  # builds no physics: the rig setup and the spaces
@@ -271,8 +276,13 @@ def label_objects(
         why = f"the worker failed: {type(exc).__name__}: {str(exc).strip()[:_REASON_CHARS]}"
         return _failed_label(spec, obs_shape, why), False
 
-    if (workers <= 1 and executor.kind == "local" and env_kwargs.get("backend") == "particles"
-            and len(todo) > 1):
+    in_process = executor.kind == "local" and env_kwargs.get("backend") == "particles"
+    if in_process and len(todo) == 1 and oracle_batch_size == 1:
+        # One label: no second object to share the cores with, so its oracle guesses its
+        # next trial on the other one (envs.oracle_speculation: the same label).
+        store(0, _label_spec(replace(ctx, speculate=True), specs[todo[0]]))
+        return [lab for lab in labels if lab is not None]
+    if workers <= 1 and in_process and len(todo) > 1:
         from tqdm.auto import tqdm
 
         with tqdm(total=len(todo), desc=desc, disable=not progress, unit="obj") as bar:

@@ -114,15 +114,23 @@ class RigSetup:
 
     def min_grasp_force(self, spec: ObjectSpec, settings: OracleSettings,
                         batch_size: int = 1, control_mode: str = "force",
-                        start: float | None = None) -> OracleResult:
+                        start: float | None = None, speculate: bool = False) -> OracleResult:
         """The oracle's F* (or, in displacement mode, its smallest lifting travel from
-        ``start``) on a backend of ``batch_size`` copies (where it batches)."""
+        ``start``) on a backend of ``batch_size`` copies (where it batches).
+        ``speculate``: a spare backend guesses the next trial on another core
+        (``envs.oracle_speculation``; batch size 1 only): the same result, sooner."""
+        if speculate and batch_size != 1:
+            raise ValueError(f"speculate=True runs one trial per backend: batch_size="
+                             f"{batch_size} must be 1")
         rig = self.make_backend(batch_size=batch_size)
+        spare = self.make_backend(batch_size=1) if speculate else None
         try:
             return min_grasp_force(rig, spec, trial=self.trial, settings=settings,
-                                   control_mode=control_mode, start=start)
+                                   control_mode=control_mode, start=start, spare=spare)
         finally:
             rig.close()
+            if spare is not None:
+                spare.close()
 
     def ground_truth_deformability(self, spec: ObjectSpec) -> float:
         """D the probe should measure: the exact static stiffness of this backend's own

@@ -165,6 +165,11 @@ def run(job: tuple | Call, bounds: list[tuple[int, int]]) -> tuple[int, int, int
 _LOCAL = threading.local()
 
 
+def in_lockstep() -> bool:
+    """Whether this thread runs a procedure of a :func:`lockstep_map`."""
+    return getattr(_LOCAL, "lockstep", None) is not None
+
+
 class _Lockstep:
     """The meeting point of the procedures of one :func:`lockstep_map`."""
 
