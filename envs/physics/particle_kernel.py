@@ -22,6 +22,11 @@ import numba
 import numpy as np
 
 from envs.physics.base import lift_velocity_at_phase
+from envs.physics.spring_forces import (
+    spring_forces_batch,
+    spring_forces_per_copy,
+    spring_forces_single,
+)
 
 # Below this batch size the per-copy scalar spring loop beats the batch-vectorized one
 # (docs/measurements.md, 'Particle kernel speed').
@@ -158,168 +163,6 @@ def _stick_slip(e1, e2, v1, v2, normal, mu_f, kt, ct):
     return f1, f2, e1, e2
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _spring_forces(pos, vel, frc, si, sj, rest, k, mu, tmp):
-    """Add every Kelvin spring's force to frc (3, N, B), batch-innermost (B >= 4).
-
-    Per spring, the B copies' forces go to ``tmp`` first and are then scattered to both
-    ends in separate loops: each loop then touches few arrays, so the compiler vectorizes
-    it over the batch (docs/measurements.md, 'Particle kernel speed'). The scatter
-    order is fixed (spring order): bitwise deterministic. The force is written as
-    g d with g = [k (|d| - l0) + mu (v_rel . d)/|d|] / |d|, the paper's u_ij.
-    """
-    n_batch = pos.shape[2]
-    px = pos[0]
-    py = pos[1]
-    pz = pos[2]
-    vx = vel[0]
-    vy = vel[1]
-    vz = vel[2]
-    fx = frc[0]
-    fy = frc[1]
-    fz = frc[2]
-    tx = tmp[0]
-    ty = tmp[1]
-    tz = tmp[2]
-    for s in range(si.shape[0]):
-        i = si[s]
-        j = sj[s]
-        l0 = rest[s]
-        if mu == 0.0:
-            # Undamped objects (the spec default) need no velocities: fewer loads.
-            for b in range(n_batch):
-                dx = px[j, b] - px[i, b]
-                dy = py[j, b] - py[i, b]
-                dz = pz[j, b] - pz[i, b]
-                length = math.sqrt(dx * dx + dy * dy + dz * dz)
-                g = k * (length - l0) / length
-                tx[b] = g * dx
-                ty[b] = g * dy
-                tz[b] = g * dz
-        else:
-            for b in range(n_batch):
-                dx = px[j, b] - px[i, b]
-                dy = py[j, b] - py[i, b]
-                dz = pz[j, b] - pz[i, b]
-                length = math.sqrt(dx * dx + dy * dy + dz * dz)
-                inv = 1.0 / length
-                dv = (
-                    (vx[j, b] - vx[i, b]) * dx
-                    + (vy[j, b] - vy[i, b]) * dy
-                    + (vz[j, b] - vz[i, b]) * dz
-                )
-                g = (k * (length - l0) + mu * dv * inv) * inv
-                tx[b] = g * dx
-                ty[b] = g * dy
-                tz[b] = g * dz
-        for b in range(n_batch):
-            fx[i, b] += tx[b]
-            fy[i, b] += ty[b]
-            fz[i, b] += tz[b]
-        for b in range(n_batch):
-            fx[j, b] -= tx[b]
-            fy[j, b] -= ty[b]
-            fz[j, b] -= tz[b]
-
-
-@numba.njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _spring_forces_per_copy(pos, vel, frc, si, sj, rest, k, mu):
-    """The same forces, copy by copy with a scalar loop: faster below ``SIMD_MIN_BATCH``."""
-    px = pos[0]
-    py = pos[1]
-    pz = pos[2]
-    vx = vel[0]
-    vy = vel[1]
-    vz = vel[2]
-    fx = frc[0]
-    fy = frc[1]
-    fz = frc[2]
-    for b in range(pos.shape[2]):
-        for s in range(si.shape[0]):
-            i = si[s]
-            j = sj[s]
-            dx = px[j, b] - px[i, b]
-            dy = py[j, b] - py[i, b]
-            dz = pz[j, b] - pz[i, b]
-            length = math.sqrt(dx * dx + dy * dy + dz * dz)
-            inv = 1.0 / length
-            dv = (vx[j, b] - vx[i, b]) * dx + (vy[j, b] - vy[i, b]) * dy + (
-                vz[j, b] - vz[i, b]
-            ) * dz
-            g = (k * (length - rest[s]) + mu * dv * inv) * inv
-            gx = g * dx
-            gy = g * dy
-            gz = g * dz
-            fx[i, b] += gx
-            fy[i, b] += gy
-            fz[i, b] += gz
-            fx[j, b] -= gx
-            fy[j, b] -= gy
-            fz[j, b] -= gz
-
-
-@numba.njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _spring_forces_single(pos, vel, frc, si, sj, rest, k, mu):
-    """:func:`_spring_forces_per_copy` for a batch of one, bit for bit, on flat (N,) rows
-    (1.15x faster), and without the velocities when mu = 0 (1.5x): there the damping term
-    ``mu dv / |d|`` is a signed zero (velocities are finite: a non-finite one ends the run
-    at the step it appears) and adding it changes no bit (docs/speed.md)."""
-    n = pos.shape[1]
-    p = pos.reshape((3, n))
-    f = frc.reshape((3, n))
-    px = p[0]
-    py = p[1]
-    pz = p[2]
-    fx = f[0]
-    fy = f[1]
-    fz = f[2]
-    if mu == 0.0:
-        for s in range(si.shape[0]):
-            i = si[s]
-            j = sj[s]
-            dx = px[j] - px[i]
-            dy = py[j] - py[i]
-            dz = pz[j] - pz[i]
-            length = math.sqrt(dx * dx + dy * dy + dz * dz)
-            inv = 1.0 / length
-            g = (k * (length - rest[s])) * inv
-            gx = g * dx
-            gy = g * dy
-            gz = g * dz
-            fx[i] += gx
-            fy[i] += gy
-            fz[i] += gz
-            fx[j] -= gx
-            fy[j] -= gy
-            fz[j] -= gz
-        return
-    v = vel.reshape((3, n))
-    vx = v[0]
-    vy = v[1]
-    vz = v[2]
-    for s in range(si.shape[0]):
-        i = si[s]
-        j = sj[s]
-        dx = px[j] - px[i]
-        dy = py[j] - py[i]
-        dz = pz[j] - pz[i]
-        length = math.sqrt(dx * dx + dy * dy + dz * dz)
-        inv = 1.0 / length
-        dv = (vx[j] - vx[i]) * dx + (vy[j] - vy[i]) * dy + (
-            vz[j] - vz[i]
-        ) * dz
-        g = (k * (length - rest[s]) + mu * dv * inv) * inv
-        gx = g * dx
-        gy = g * dy
-        gz = g * dz
-        fx[i] += gx
-        fy[i] += gy
-        fz[i] += gz
-        fx[j] -= gx
-        fy[j] -= gy
-        fz[j] -= gz
-
-
 # nogil: envs.physics.ragged steps several jobs at once from threads.
 @numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock):
@@ -436,11 +279,11 @@ def run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock)
                 frc[1, i, b] = fy
                 frc[2, i, b] = fz
         if n_batch >= SIMD_MIN_BATCH:
-            _spring_forces(pos, vel, frc, si, sj, rest, k, mu, tmp)
+            spring_forces_batch(pos, vel, frc, si, sj, rest, k, mu, tmp)
         elif n_batch == 1:
-            _spring_forces_single(pos, vel, frc, si, sj, rest, k, mu)
+            spring_forces_single(pos, vel, frc, si, sj, rest, k, mu)
         else:
-            _spring_forces_per_copy(pos, vel, frc, si, sj, rest, k, mu)
+            spring_forces_per_copy(pos, vel, frc, si, sj, rest, k, mu)
         # Integrate particles in one pass that also tracks the bounding box, the fastest
         # speed and a sum of squared speeds (non-finite as soon as any value is).
         for b in range(n_batch):

@@ -47,7 +47,7 @@ import numpy as np
 
 from envs.lattice import Lattice, discretize
 from envs.objects import ObjectSpec
-from envs.physics import gap_schedule, ragged
+from envs.physics import gap_schedule, particle_state, ragged
 from envs.physics import particle_kernel as kernel
 from envs.physics.base import (
     GRAVITY_M_S2,
@@ -55,7 +55,6 @@ from envs.physics.base import (
     SimulationDiverged,
     as_batch,
     choose_dt_s,
-    filter_coefficient,
     step_count,
 )
 from envs.physics.carry import check_inertial_load, stick_spring_shear_n
@@ -67,7 +66,7 @@ from envs.physics.particle_settings import (
     same_lattice,
 )
 from envs.physics.prefix_memo import PrefixMemo
-from envs.physics.stiffness import bottom_contact_set, spring_energy_j
+from envs.physics.stiffness import spring_energy_j
 from envs.render import SceneView, render_side_view
 from envs.validation import NON_NEGATIVE, POSITIVE, Bounds, check_choice, check_range
 
@@ -208,66 +207,14 @@ class ParticleBackend:
     def _allocate(self, lattice: Lattice) -> None:
         d = self._derived
         assert d is not None
-        s = self.settings
-        n, b = lattice.num_particles, self._batch
-        rest_pos = lattice.points if d.sag is None else lattice.points + d.sag
-        self._state = kernel.ParticleState(
-            pos=np.ascontiguousarray(np.broadcast_to(rest_pos.T[:, :, None], (3, n, b))),
-            vel=np.zeros((3, n, b)),
-            frc=np.zeros((3, n, b)),
-        )
-        self._springs = kernel.Springs(
-            si=np.ascontiguousarray(lattice.springs[:, 0], dtype=np.int32),
-            sj=np.ascontiguousarray(lattice.springs[:, 1], dtype=np.int32),
-            rest=np.ascontiguousarray(lattice.rest_lengths, dtype=np.float64),
-            k=float(lattice.spring_stiffness_n_per_m),
-            mu=float(lattice.spring_damping_n_s_per_m),
-            tmp=np.zeros((3, b)),
-        )
-        mu_ground = lattice.spec.friction if s.ground_friction is None else s.ground_friction
-        self._env = kernel.Environment(
-            mass=float(lattice.particle_mass_kg), gravity=self._gravity, kc=d.kc, cn=d.cn,
-            kt=d.kt, ct=d.ct, mu_palm=float(lattice.spec.friction), mu_ground=float(mu_ground),
-        )
-        # The static sag was solved with the bottom layer tied to anchors at rest: lay them.
-        self._anchors = kernel.Anchors(
-            g_anchor=np.ascontiguousarray(
-                np.broadcast_to(lattice.points[:, :2].T[:, :, None], (2, n, b))
-            ),
-            g_on=np.zeros((n, b), dtype=np.uint8),
-            p_anchor=np.zeros((2, 2, n, b)),
-            p_on=np.zeros((2, n, b), dtype=np.uint8),
-        )
-        if d.sag is not None:
-            self._anchors.g_on[bottom_contact_set(lattice)] = 1
-        width = float(np.ptp(lattice.points[:, 0]))
-        self._extent = float(np.ptp(lattice.points, axis=0).max())
-        gap = width * (1.0 + 2.0 * s.open_clearance_fraction)
-        m_obj = lattice.particle_mass_kg * n
-        palm_mass = s.palm_mass_ratio * m_obj
-        k_est = 2.0 * lattice.spring_stiffness_n_per_m * max(d.n_face, 1)
-        self._palms = kernel.Palms(
-            palm_x=np.empty((2, b)), palm_v=np.zeros((2, b)), mode=np.zeros(b, dtype=np.int8),
-            target_x=np.empty((2, b)), palm_speed=np.zeros(b), f_from=np.zeros(b),
-            f_to=np.zeros(b), f_t0=0.0, f_ramp=0.0, palm_mass=palm_mass,
-            palm_c=2.0 * s.palm_damping_ratio * math.sqrt(palm_mass * k_est),
-        )
-        self._lift = kernel.Lift(lift_z0=np.zeros(b), lift_dz=np.zeros(b), lift_t0=0.0,
-                                 lift_dur=0.0, lift_z=np.zeros(b), lift_v=np.zeros(b))
-        # Start the ground reading at the weight: the sag solve already carries it.
-        weight = lattice.spec.mass_kg * self._gravity if d.sag is not None else 0.0
-        self._sensing = kernel.Sensing(
-            palm_f_raw=np.zeros((2, b)), palm_f_filt=np.zeros((2, b)),
-            ground_f_raw=np.zeros(b), ground_f_filt=np.full(b, weight),
-            filt_alpha=filter_coefficient(self._dt, s.force_filter_tau_s),
-        )
-        limits = s.divergence
-        self._limits = kernel.Limits(vmax=limits.max_node_speed_m_s,
-                                     bbox_limit=limits.max_bbox_growth * self._extent,
-                                     palm_limit=0.0)
+        g = particle_state.allocate(lattice, d, self.settings, self._batch, self._dt,
+                                    self._gravity)
+        (self._state, self._springs, self._env, self._anchors, self._palms, self._lift,
+         self._sensing, self._limits) = g.groups
+        self._extent = g.extent_m
         self._steps = 0
         self._lateral = 0.0
-        self.open_palms(gap)
+        self.open_palms(g.open_gap_m)
 
     def _require_reset(self) -> Derived:
         if self._derived is None or self._lattice is None:
