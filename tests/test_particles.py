@@ -170,11 +170,14 @@ def test_backend_satisfies_the_protocol():
 
 
 def test_kernel_unpacks_each_named_tuple_in_field_order():
-    # run_steps takes plain tuples (fast dispatch) and unpacks them by position into locals
-    # named after the fields: the unpack line of each argument must list its fields.
-    source = inspect.getsource(particle_kernel.run_steps.py_func)
+    # run_steps takes plain tuples (fast dispatch) and hands them to _run_steps (its body,
+    # for a batch size), which unpacks them by position into locals named after the
+    # fields: the unpack line of each argument must list its fields.
+    source = inspect.getsource(particle_kernel._run_steps.py_func)
     params = list(inspect.signature(particle_kernel.run_steps.py_func).parameters)
     assert params == list(particle_kernel.RUN_STEPS_ARGS)
+    body = list(inspect.signature(particle_kernel._run_steps.py_func).parameters)
+    assert body == [*particle_kernel.RUN_STEPS_ARGS, "n_batch"]
     for arg, tuple_type in particle_kernel.RUN_STEPS_ARGS.items():
         m = re.search(rf"^\s+([\w\s,]+?) = \(?\s*{arg}\s*\)?$", source, flags=re.M)
         assert m, arg

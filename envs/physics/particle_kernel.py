@@ -172,6 +172,20 @@ def run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock)
     Each argument is one of the named tuples above or, faster, its :func:`plain` tuple.
     The arrays are updated in place; the scalars are read only.
     """
+    n_batch = state[0].shape[2]
+    if n_batch == 1:
+        return _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock, 1)
+    if n_batch == 8:
+        return _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock, 8)
+    return _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock,
+                      n_batch)
+
+
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy",
+            fastmath={"contract"})
+def _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock, n_batch):
+    """:func:`run_steps` for ``n_batch`` copies; inlined, so that a constant ``n_batch``
+    gives loops of a known length."""
     # Unpacked in field order, each field under its own name (``RUN_STEPS_ARGS``; checked
     # by tests/test_particles.py).
     pos, vel, frc = state
@@ -186,7 +200,6 @@ def run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock)
     vmax, bbox_limit, palm_limit = limits
     t0, dt, n_steps, symplectic = clock
     n = pos.shape[1]
-    n_batch = pos.shape[2]
     inv_m = 1.0 / mass
     vmax2 = vmax * vmax
     lo = np.empty((3, n_batch))
@@ -279,7 +292,7 @@ def run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock)
                 frc[1, i, b] = fy
                 frc[2, i, b] = fz
         if n_batch >= SIMD_MIN_BATCH:
-            spring_forces_batch(pos, vel, frc, si, sj, rest, k, mu, tmp)
+            spring_forces_batch(pos, vel, frc, si, sj, rest, k, mu, tmp, n_batch)
         elif n_batch == 1:
             spring_forces_single(pos, vel, frc, si, sj, rest, k, mu)
         else:

@@ -25,9 +25,10 @@ import math
 import numba
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath={"contract"})
-def spring_forces_batch(pos, vel, frc, si, sj, rest, k, mu, tmp):
-    """Add every Kelvin spring's force to frc (3, N, B), batch-innermost (B >= 4).
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def spring_forces_batch(pos, vel, frc, si, sj, rest, k, mu, tmp, n_batch):
+    """Add every Kelvin spring's force to frc (3, N, B), batch-innermost (B = ``n_batch``
+    >= 4; inlined, so that the kernel's constant B = 8 gives loops of a known length).
 
     Per spring, the B copies' forces go to ``tmp`` first and are then scattered to both
     ends in separate loops: each loop then touches few arrays, so the compiler vectorizes
@@ -35,7 +36,6 @@ def spring_forces_batch(pos, vel, frc, si, sj, rest, k, mu, tmp):
     order is fixed (spring order): bitwise deterministic. The force is written as
     g d with g = [k (|d| - l0) + mu (v_rel . d)/|d|] / |d|, the paper's u_ij.
     """
-    n_batch = pos.shape[2]
     px = pos[0]
     py = pos[1]
     pz = pos[2]
