@@ -16,8 +16,9 @@ Rows (docs/speed.md explains each):
   spare backend guessing the next trial on the other core; PyBullet 27 nodes);
 * the static stiffness D each model gives for the same nominal k (particles: the exact
   solve; PyBullet: a fine quasi-static probe) or the same nominal E (MuJoCo);
-* env episodes/s with fresh objects (reset = probe, then one grasp): one env, and 8 envs
-  as one process one after another, 8 subprocesses, and the native lockstep vector env.
+* env episodes/s with fresh objects (reset = probe, then one grasp): one env (its probes
+  one after the other, and with ``parallel_probes``), and 8 envs as one process one after
+  another, 8 subprocesses, and the native lockstep vector env.
 
 ``--compare DIR`` prints instead a before/after table: the env rows and the oracle labels
 measured on the checkout in DIR (before) and on this one (after), each in a fresh process
@@ -212,13 +213,15 @@ def _episodes(vec, episodes: int) -> float:
     return rate
 
 
-def _one_env(episodes: int) -> tuple[float, float]:
+def _one_env(episodes: int, parallel_probes: bool = False) -> tuple[float, float]:
     """(wall, CPU) episodes/s of one env, fresh objects."""
     import gymnasium as gym
 
     import envs
 
-    env = gym.make(envs.ENV_ID, backend="particles")
+    # Named only when on: --compare runs this on checkouts from before the option.
+    extra = {"parallel_probes": True} if parallel_probes else {}
+    env = gym.make(envs.ENV_ID, backend="particles", **extra)
     env.reset(seed=0)
     env.step(np.zeros(1, dtype=np.float32))
     t0, c0 = time.perf_counter(), time.process_time()
@@ -253,6 +256,10 @@ def env_rates(rows: list[str], episodes: int) -> None:
     one, _ = _one_env(episodes)
     _row(rows, "env episodes/s, fresh objects, 1 env", f"{one:.1f}", ">= 30",
          "met" if one >= 30 else "missed")
+    both, _ = _one_env(episodes, parallel_probes=True)
+    _row(rows, "env episodes/s, fresh objects, 1 env, parallel_probes (both cores)",
+         f"{both:.1f}", ">= 30", ("met" if both >= 30 else "missed")
+         + f"; {both / one:.2f}x the serial probes")
     for kind, name in VEC_KINDS.items():
         rate = _episodes(_vec_env(kind), 2 * episodes)
         _row(rows, f"env episodes/s, {name}", f"{rate:.1f}", ">= 100",

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import gymnasium as gym
@@ -16,6 +17,7 @@ from envs.damping_probe import measure_damping
 from envs.lattice import discretize
 from envs.objects import ObjectFamily, ObjectSpec
 from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
+from envs.physics.ragged import in_lockstep
 from envs.probes import ProbeSettings, measure_deformability, measure_friction
 from envs.render import SceneView
 from envs.reward import RewardWeights, grasp_reward
@@ -164,6 +166,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``record_trial`` | bool | False | with "rgb_array": ``step`` returns the trial's frames as ``info["frames"]``, (T, H, W, 3) uint8 (``envs/video.py``; ``write_video`` makes an mp4 or gif) |
     | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
     | ``trial_settings`` | TrialSettings or None | None | lift height, timing and tolerances of the grasp trial |
+    | ``parallel_probes`` | bool | False | particles only: the damping probe runs on a second backend beside the deformability probe, on another core (the same observation, bit for bit; pays where a core is free) |
 
     Each is readable afterwards as an attribute of the same name; ``observation_names``
     names the observation's entries in order.
@@ -202,6 +205,7 @@ class SqueezeLiftEnv(gym.Env):
         backend_kwargs: dict[str, Any] | None = None,
         trial_settings: TrialSettings | None = None,
         record_trial: bool = False,
+        parallel_probes: bool = False,
     ) -> None:
         self._init_kwargs = dict(locals())
         self._init_kwargs.pop("self")
@@ -219,6 +223,9 @@ class SqueezeLiftEnv(gym.Env):
                              f" render_mode='rgb_array', not {render_mode!r}")
         if render_mode == "human" and backend != "bullet":
             raise ValueError("render_mode='human' opens PyBullet's GUI: use backend='bullet'")
+        if parallel_probes and backend != "particles":
+            raise ValueError("parallel_probes=True runs the damping probe on a second backend"
+                             f" in a thread: it needs backend='particles', not {backend!r}")
         for name, value in (("max_force_n", max_force_n), ("max_travel_m", max_travel_m)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}={value!r} must be positive and finite")
@@ -238,6 +245,7 @@ class SqueezeLiftEnv(gym.Env):
         self.observe_friction = bool(observe_friction)
         self.render_mode = render_mode
         self.record_trial = bool(record_trial)
+        self.parallel_probes = bool(parallel_probes)
         self.backend_kwargs = dict(backend_kwargs or {})
         self.trial_settings = trial_settings or TrialSettings()
         self._probe = ProbeSettings(forces_n=self.probe_forces_n)
@@ -264,6 +272,7 @@ class SqueezeLiftEnv(gym.Env):
                                             dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self._rig: GraspBackend | None = None
+        self._spare: GraspBackend | None = None
         self._probe_memo: dict[str, tuple[np.ndarray, dict[str, Any]]] = {}
         self._spec: ObjectSpec | None = None
         self._ready = False
@@ -300,8 +309,11 @@ class SqueezeLiftEnv(gym.Env):
             return obs.copy(), info
         rig = self._backend()
         try:
-            (probe,) = measure_deformability(rig, spec, self._probe)
-            (damping,) = measure_damping(rig, spec, self._probe)
+            if self._spare_rig() is None:
+                (probe,) = measure_deformability(rig, spec, self._probe)
+                (damping,) = measure_damping(rig, spec, self._probe)
+            else:
+                probe, damping = self._probes_in_parallel(rig, spec)
             friction = measure_friction(rig, spec)[0] if self.observe_friction else None
         except SimulationDiverged as exc:
             raise RuntimeError(f"the probe of {spec} diverged: {exc}") from exc
@@ -376,11 +388,35 @@ class SqueezeLiftEnv(gym.Env):
         return self.max_force_n if self.control_mode == "force" else self.max_travel_m
 
     def close(self) -> None:
-        if self._rig is not None:
-            self._rig.close()
-            self._rig = None
+        for rig in (self._rig, self._spare):
+            if rig is not None:
+                rig.close()
+        self._rig = self._spare = None
 
     # -- helpers ----------------------------------------------------------------------------
+    def _spare_rig(self) -> GraspBackend | None:
+        """The damping probe's own backend with ``parallel_probes`` (None inside a lockstep
+        pass: its procedures already share the cores)."""
+        if not self.parallel_probes or in_lockstep():
+            return None
+        if self._spare is None:
+            self._spare = self.rig_setup.make_backend()
+        return self._spare
+
+    def _probes_in_parallel(self, rig: GraspBackend, spec: ObjectSpec) -> tuple[Any, Any]:
+        """Both probes at once, each from its own reset on its own backend: each starts from
+        the same rest state (the probes are deterministic), so each gives what it gives
+        after the other on one backend."""
+        lattice = discretize(spec)  # one lattice for both backends
+        with ThreadPoolExecutor(1, thread_name_prefix="damping-probe") as pool:
+            damping = pool.submit(measure_damping, self._spare_rig(), spec, self._probe,
+                                  lattice)
+            try:
+                (probe,) = measure_deformability(rig, spec, self._probe, lattice)
+            finally:
+                (result,) = damping.result()  # joined even when the other probe raised
+        return probe, result
+
     def _backend(self) -> GraspBackend:
         if self._rig is None:
             extra = {"gui": True} if self.render_mode == "human" else {}
