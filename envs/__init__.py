@@ -4,9 +4,19 @@
 
 ``gymnasium.make_vec(ENV_ID, num_envs=N)`` gives a vector env with SAME_STEP autoreset
 (``envs/vector.py``): every step of a one-step episode is a grasp.
+
+Importing it limits BLAS to one thread in this process (``envs/blas.py``).
 """
 
+import numpy  # noqa: F401 - loads numpy's BLAS, so that pin_blas_threads reaches it
+import scipy.linalg  # noqa: F401 - and scipy's
 from gymnasium.envs.registration import register, registry
+
+from envs.blas import pin_blas_threads
+
+# One BLAS thread (SOFTGRASP_BLAS_THREADS): no spinning threads on the other cores, and the
+# same last digits on any core count (envs/blas.py).
+pin_blas_threads()
 
 ENV_ID = "SoftGrasp/SqueezeLift-v0"
 ENV_ID_V1 = "SoftGrasp/SqueezeLift-v1"
