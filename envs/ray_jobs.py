@@ -33,6 +33,7 @@ from typing import Any, TypeVar
 import ray
 from ray.exceptions import RayError
 
+from envs.blas import BLAS_THREADS_VAR
 from envs.executors import ExecutorSettings
 
 J = TypeVar("J")
@@ -107,15 +108,16 @@ def _cluster_cpus() -> int:
 
 
 def blas_thread_env() -> dict[str, str]:
-    """The BLAS thread counts a local pool worker would have, for Ray's workers.
+    """The BLAS thread settings a local pool worker would have, for Ray's workers.
 
-    Ray sets OMP_NUM_THREADS=1 in its workers; a local pool worker inherits this process's
-    variables, and where none is set OpenBLAS starts one thread per CPU it may run on. The
-    thread count changes the order of BLAS reductions, so labels would differ from the
-    local pool's in their last digits (measured: the probe's fit, 1e-14 relative). Same
-    count, same numbers, on one machine; another machine's CPU may pick other kernels.
+    Every process that imports ``envs`` pins BLAS to ``SOFTGRASP_BLAS_THREADS`` threads
+    (default 1, ``envs/blas.py``); a local pool worker inherits that variable and Ray's do
+    not, so it is passed on. With ``keep`` the BLAS variables decide: Ray sets
+    OMP_NUM_THREADS=1 in its workers, while a local worker where none is set starts one
+    OpenBLAS thread per CPU, and the thread count changes the order of BLAS reductions
+    (measured: the probe's fit, 1e-14 relative). So they get the local count too.
     """
-    env = {k: os.environ[k] for k in _BLAS_THREAD_VARS if k in os.environ}
+    env = {k: os.environ[k] for k in (*_BLAS_THREAD_VARS, BLAS_THREADS_VAR) if k in os.environ}
     env.setdefault("OMP_NUM_THREADS", str(len(os.sched_getaffinity(0))
                                           if hasattr(os, "sched_getaffinity")
                                           else os.cpu_count() or 1))

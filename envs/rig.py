@@ -119,9 +119,10 @@ class RigSetup:
         ``start``) on a backend of ``batch_size`` copies (where it batches).
         ``speculate``: a spare backend guesses the next trial on another core
         (``envs.oracle_speculation``; batch size 1 only): the same result, sooner."""
-        if speculate and batch_size != 1:
-            raise ValueError(f"speculate=True runs one trial per backend: batch_size="
-                             f"{batch_size} must be 1")
+        if speculate and (batch_size != 1 or not self.supports_batching):
+            raise ValueError("speculate=True runs one trial per particle backend on each core:"
+                             f" batch_size={batch_size} must be 1 and the backend"
+                             f" 'particles', not {self.backend!r}")
         rig = self.make_backend(batch_size=batch_size)
         spare = self.make_backend(batch_size=1) if speculate else None
         try:

@@ -18,6 +18,7 @@ from envs.oracle_labels import label_objects
 from envs.oracle_speculation import next_command, speculative_search
 from envs.physics import ragged
 from envs.physics.particles import ParticleBackend
+from envs.rig import RigSetup
 from envs.trial import TrialSettings
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, 0.02, friction=0.5)
@@ -115,6 +116,10 @@ def test_speculation_refuses_what_it_cannot_run():
         min_grasp_force(ParticleBackend(2), CUBE, lattice=lat, spare=be)
     with pytest.raises(ValueError, match="another backend"):
         min_grasp_force(be, CUBE, lattice=lat, spare=be)
+    with pytest.raises(ValueError, match="'particles', not 'bullet'"):
+        RigSetup("bullet").min_grasp_force(CUBE, QUICK_ORACLE, speculate=True)
+    with pytest.raises(ValueError, match="batch_size=4"):
+        RigSetup("particles").min_grasp_force(CUBE, QUICK_ORACLE, 4, speculate=True)
     with pytest.raises(RuntimeError, match="lockstep"):
         ragged.lockstep_map(lambda _: min_grasp_force(ParticleBackend(1), CUBE, lattice=lat,
                                                       spare=ParticleBackend(1)), [0])
