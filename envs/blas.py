@@ -2,12 +2,10 @@
 
 Why: numpy's and scipy's OpenBLAS start one thread per core, and after a call large enough
 to use them (the lattice's stiffness eigenvalues, ``particle_settings.derive``) those
-threads keep spinning on the other cores. On two cores that took the core a second process
-or a lockstep thread would have used: ``train.py --config configs/quick.yaml`` then
-``evaluate.py`` took 179 s with OpenBLAS's default threads and 133 s with one (docs/speed.md,
-'BLAS threads'). And the thread count changes the order of BLAS's sums, so the last digits
-of the probe, the time step and everything after them depended on the machine's core
-count; with one thread they do not.
+threads keep spinning on the other cores, taking the core that a second worker process or
+a lockstep thread would have used (docs/speed.md, 'BLAS threads'). And the thread count
+changes the order of BLAS's sums, so the last digits of the probe, the time step and
+everything after them depended on the machine's core count; with one thread they do not.
 
 ``SOFTGRASP_BLAS_THREADS`` sets another count (an integer >= 1), or ``keep`` leaves BLAS
 as it was. The limit is process-wide (``threadpoolctl``): it also applies to the user's
