@@ -197,7 +197,7 @@ def min_grasp_force(
 
     if spare is None:
         return search(lambda forces: run_on(backend, forces))
-    from envs.oracle_speculation import speculative_search
+    from envs.oracle_speculation import speculative_search  # it imports this module
 
     return speculative_search(search, run_on, backend, spare)
 
