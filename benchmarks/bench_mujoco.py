@@ -150,6 +150,31 @@ def squeeze_trial(n: int, young_pa: float, force_n: float) -> MujocoTrial:
     return MujocoTrial(outcome, risen, steady, time.perf_counter() - t0, steps)
 
 
+def oracle_label(n: int, young_pa: float):
+    """F* of the flexcomp cube by the oracle's own search (``envs.oracle.iterative_lifting``,
+    default settings, one trial at a time), and its wall seconds. MuJoCo's trial has no
+    crush, so the scan above F* runs to the cap."""
+    from envs.oracle import OracleSettings, coulomb_force_n, iterative_lifting
+    from envs.physics.base import lift_peak_accel_m_s2
+    from envs.trial import GraspOutcome
+
+    cfg = OracleSettings()
+    accel = lift_peak_accel_m_s2(LIFT_M, LIFT_S)
+    start = cfg.start_fraction * coulomb_force_n(FRICTION, mass_kg=MASS_KG, accel_m_s2=accel)
+
+    def run(forces: list[float]) -> list[GraspOutcome]:
+        out = []
+        for f in forces:
+            t = squeeze_trial(n, young_pa, f)
+            out.append(GraspOutcome(t.outcome, f, "force", t.steady_force_n, math.nan,
+                                    t.risen_m, math.nan, t.wall_s, t.steps * DT_S))
+        return out
+
+    t0 = time.perf_counter()
+    res = iterative_lifting(run, cfg, 1, start, cfg.max_force_n)
+    return res, time.perf_counter() - t0
+
+
 def steps_per_s(n: int, young_pa: float, seconds: float = 0.05) -> float:
     """Steps/s resting on the ground then squeezed at 1 N (contacts on)."""
     rig = FlexSqueeze(n, young_pa)

@@ -169,6 +169,10 @@ def trials_and_labels(rows: list[str], repeats: int, mujoco: bool) -> None:
         _row(rows, "trials/s, MuJoCo flexcomp 3x3x3", f"{1.0 / trial.wall_s:.3f}", "",
              f"{trial.outcome} at {MUJOCO_FORCE_N:g} N; particles B=1 are"
              f" {p1 * trial.wall_s:.0f}x faster")
+        mj_label, mj_label_s = bench_mujoco.oracle_label(3, young)
+        _row(rows, "oracle label, MuJoCo flexcomp 3x3x3", f"{mj_label_s:.1f} s", "",
+             f"{len(mj_label.trials)} trials (no crush: the scan runs to the cap);"
+             f" F* {mj_label.force_n:.3g} N")
         for n in (3, 5):
             rate = bench_mujoco.steps_per_s(n, young)
             _row(rows, f"steps/s, MuJoCo flexcomp {n}x{n}x{n} (dt {bench_mujoco.DT_S:g} s)",

@@ -193,7 +193,7 @@ def min_grasp_force(
         return _run_batch(be, spec, forces, trial, lattice, control_mode, early_exit)
 
     def search(run_trials: RunTrials) -> OracleResult:
-        return _search(run_trials, cfg, b, force, cap, unit, noun)
+        return iterative_lifting(run_trials, cfg, b, force, cap, unit, noun)
 
     if spare is None:
         return search(lambda forces: run_on(backend, forces))
@@ -206,10 +206,11 @@ RunTrials = Callable[[list[float]], list[GraspOutcome]]
 """Runs a list of commands, one outcome each, in order."""
 
 
-def _search(run_trials: RunTrials, cfg: OracleSettings, b: int, force: float, cap: float,
-            unit: str, noun: str) -> OracleResult:
+def iterative_lifting(run_trials: RunTrials, cfg: OracleSettings, b: int, force: float,
+                      cap: float, unit: str = "N", noun: str = "force") -> OracleResult:
     """The search itself (module docstring), from ``force`` up to ``cap``, ``b`` commands
-    per pass; it sees the trials only through ``run_trials``."""
+    per pass; it sees the trials only through ``run_trials``, so any simulator's trials
+    can be searched (``benchmarks/bench_mujoco.py`` labels MuJoCo's this way)."""
     trials: list[GraspOutcome] = []
 
     def run(forces: list[float]) -> list[GraspOutcome]:

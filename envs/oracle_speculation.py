@@ -8,7 +8,7 @@ Why the result is the serial one, trial for trial:
   backend ran before (the prefix memo restores exactly what it would simulate:
   ``envs.physics.prefix_memo``).
 - The search is replayed from its start on the outcomes known so far, by the very
-  ``envs.oracle._search`` the serial oracle runs; it stops at the first command it asks
+  ``envs.oracle.iterative_lifting`` the serial oracle runs; it stops at the first command it asks
   for that no trial has answered yet. That is the trial the serial search runs next.
 - The guess is the command the replay asks for after a *hypothetical* outcome of that
   trial: the outcome of the trial before it (a failure for the first). It runs beside the

@@ -13,7 +13,7 @@ from benchmarks.bench_oracle_window import QUICK_ORACLE, objects
 from envs import oracle_speculation
 from envs.lattice import discretize
 from envs.objects import ObjectSpec
-from envs.oracle import OracleSettings, _search, coulomb_force_n, min_grasp_force
+from envs.oracle import OracleSettings, coulomb_force_n, iterative_lifting, min_grasp_force
 from envs.oracle_labels import label_objects
 from envs.oracle_speculation import next_command, speculative_search
 from envs.physics import ragged
@@ -95,7 +95,7 @@ def test_the_replay_asks_for_the_serial_order_and_the_guesses_are_kept():
         CUBE.friction, mass_kg=CUBE.mass_kg, accel_m_s2=SHORT.lift_peak_accel_m_s2())
 
     def search(run):
-        return _search(run, QUICK_ORACLE, 1, force, QUICK_ORACLE.max_force_n, "N", "force")
+        return iterative_lifting(run, QUICK_ORACLE, 1, force, QUICK_ORACLE.max_force_n)
 
     asked, known = [], {}
     for t in serial.trials:
