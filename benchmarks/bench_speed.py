@@ -17,8 +17,8 @@ Rows (docs/speed.md explains each):
 * the static stiffness D each model gives for the same nominal k (particles: the exact
   solve; PyBullet: a fine quasi-static probe) or the same nominal E (MuJoCo);
 * env episodes/s with fresh objects (reset = probe, then one grasp): one env (its probes
-  one after the other, and with ``parallel_probes``), and 8 envs as one process one after
-  another, 8 subprocesses, and the native lockstep vector env.
+  one after the other, and with ``parallel_probes``; and PyBullet's, for the ratio), and 8
+  envs as one process one after another, 8 subprocesses, and the native lockstep vector env.
 
 ``--compare DIR`` prints instead a before/after table: the env rows and the oracle labels
 measured on the checkout in DIR (before) and on this one (after), each in a fresh process
@@ -61,6 +61,7 @@ ALPHA_27 = 0.02
 UPDATES_PER_RUN = 1e7
 TRIAL_FORCE_N = 1.0  # a success on every backend but MuJoCo's softer grip (see its row)
 MUJOCO_FORCE_N = 2.0
+BULLET_EPISODES = 3  # a PyBullet episode takes seconds
 TARGETS = {
     ("springs", 32, 0.0): 200e6, ("springs", 1, 0.0): 100e6, ("springs", 1, 0.05): 150e6,
     ("springs", 8, 0.05): 150e6, ("springs", 32, 0.05): 150e6,
@@ -217,7 +218,8 @@ def _episodes(vec, episodes: int) -> float:
     return rate
 
 
-def _one_env(episodes: int, parallel_probes: bool = False) -> tuple[float, float]:
+def _one_env(episodes: int, parallel_probes: bool = False,
+             backend: str = "particles") -> tuple[float, float]:
     """(wall, CPU) episodes/s of one env, fresh objects."""
     import gymnasium as gym
 
@@ -225,7 +227,7 @@ def _one_env(episodes: int, parallel_probes: bool = False) -> tuple[float, float
 
     # Named only when on: --compare runs this on checkouts from before the option.
     extra = {"parallel_probes": True} if parallel_probes else {}
-    env = gym.make(envs.ENV_ID, backend="particles", **extra)
+    env = gym.make(envs.ENV_ID, backend=backend, **extra)
     env.reset(seed=0)
     env.step(np.zeros(1, dtype=np.float32))
     t0, c0 = time.perf_counter(), time.process_time()
@@ -260,6 +262,10 @@ def env_rates(rows: list[str], episodes: int) -> None:
     one, _ = _one_env(episodes)
     _row(rows, "env episodes/s, fresh objects, 1 env", f"{one:.1f}", ">= 30",
          "met" if one >= 30 else "missed")
+    bullet, _ = _one_env(BULLET_EPISODES, backend="bullet")
+    _row(rows, "env episodes/s, fresh objects, 1 env, PyBullet", f"{bullet:.2f}",
+         "particles >= 100x", f"particles {one / bullet:.0f}x faster: "
+         + ("met" if one / bullet >= 100 else "missed"))
     both, _ = _one_env(episodes, parallel_probes=True)
     _row(rows, "env episodes/s, fresh objects, 1 env, parallel_probes (both cores)",
          f"{both:.1f}", ">= 30", ("met" if both >= 30 else "missed")
