@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 
 from envs.oracle import OracleResult, RunTrials
 from envs.physics import ragged
@@ -89,16 +89,13 @@ def speculative_search(search: Callable[[RunTrials], OracleResult],
                            " share the cores, and a spare trial would step outside the pass")
     known: dict[float, GraspOutcome] = {}
     guess_outcome = FIRST_GUESS
-    with ThreadPoolExecutor(1, thread_name_prefix="oracle-spare") as pool:
-        while (command := next_command(search, known)) is not None:
-            guess = next_command(search, {**known, command: _hypothesis(guess_outcome, command)})
-            spare_run = (pool.submit(run_on, spare, [guess])
-                         if guess is not None and guess != command and guess not in known
-                         else None)
-            try:
-                (known[command],) = run_on(backend, [command])
-            finally:
-                if spare_run is not None:  # joined even when the trial raised
-                    (known[guess],) = spare_run.result()
-            guess_outcome = known[command].outcome
+    while (command := next_command(search, known)) is not None:
+        guess = next_command(search, {**known, command: _hypothesis(guess_outcome, command)})
+        useful = guess is not None and guess != command and guess not in known
+        (known[command],), guessed = ragged.beside(
+            partial(run_on, backend, [command]), partial(run_on, spare, [guess]) if useful
+            else None)
+        if guessed is not None:
+            (known[guess],) = guessed
+        guess_outcome = known[command].outcome
     return search(_answered(known))

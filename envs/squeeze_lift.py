@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import gymnasium as gym
@@ -17,7 +16,7 @@ from envs.damping_probe import measure_damping
 from envs.lattice import discretize
 from envs.objects import ObjectFamily, ObjectSpec
 from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
-from envs.physics.ragged import in_lockstep
+from envs.physics.ragged import beside, in_lockstep
 from envs.probes import ProbeSettings, measure_deformability, measure_friction
 from envs.render import SceneView
 from envs.reward import RewardWeights, grasp_reward
@@ -309,11 +308,12 @@ class SqueezeLiftEnv(gym.Env):
             return obs.copy(), info
         rig = self._backend()
         try:
-            if self._spare_rig() is None:
+            spare = self._spare_rig()
+            if spare is None:
                 (probe,) = measure_deformability(rig, spec, self._probe)
                 (damping,) = measure_damping(rig, spec, self._probe)
             else:
-                probe, damping = self._probes_in_parallel(rig, spec)
+                probe, damping = self._probes_in_parallel(rig, spare, spec)
             friction = measure_friction(rig, spec)[0] if self.observe_friction else None
         except SimulationDiverged as exc:
             raise RuntimeError(f"the probe of {spec} diverged: {exc}") from exc
@@ -403,19 +403,16 @@ class SqueezeLiftEnv(gym.Env):
             self._spare = self.rig_setup.make_backend()
         return self._spare
 
-    def _probes_in_parallel(self, rig: GraspBackend, spec: ObjectSpec) -> tuple[Any, Any]:
+    def _probes_in_parallel(self, rig: GraspBackend, spare: GraspBackend,
+                            spec: ObjectSpec) -> tuple[Any, Any]:
         """Both probes at once, each from its own reset on its own backend: each starts from
         the same rest state (the probes are deterministic), so each gives what it gives
         after the other on one backend."""
         lattice = discretize(spec)  # one lattice for both backends
-        with ThreadPoolExecutor(1, thread_name_prefix="damping-probe") as pool:
-            damping = pool.submit(measure_damping, self._spare_rig(), spec, self._probe,
-                                  lattice)
-            try:
-                (probe,) = measure_deformability(rig, spec, self._probe, lattice)
-            finally:
-                (result,) = damping.result()  # joined even when the other probe raised
-        return probe, result
+        (probe,), (damping,) = beside(
+            lambda: measure_deformability(rig, spec, self._probe, lattice),
+            lambda: measure_damping(spare, spec, self._probe, lattice))
+        return probe, damping
 
     def _backend(self) -> GraspBackend:
         if self._rig is None:

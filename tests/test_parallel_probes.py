@@ -37,9 +37,9 @@ def test_the_spare_backend_ran_the_damping_probe(monkeypatch):
     used = []
     real = env._probes_in_parallel
 
-    def spy(rig, spec):
+    def spy(rig, spare, spec):
         used.append(spec)
-        return real(rig, spec)
+        return real(rig, spare, spec)
 
     monkeypatch.setattr(env, "_probes_in_parallel", spy)
     env.reset(seed=3)

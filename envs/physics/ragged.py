@@ -170,6 +170,21 @@ def in_lockstep() -> bool:
     return getattr(_LOCAL, "lockstep", None) is not None
 
 
+def beside(main: Callable[[], R], other: Callable[[], T] | None) -> tuple[R, T | None]:
+    """``(main(), other())``, ``other`` on a second thread while ``main`` runs on this one:
+    each steps its own backend, and the kernel releases the GIL, so they share two cores.
+    ``other`` is joined even when ``main`` raises; None runs ``main`` alone."""
+    if other is None:
+        return main(), None
+    with ThreadPoolExecutor(1, thread_name_prefix="beside") as pool:
+        second = pool.submit(other)
+        try:
+            first = main()
+        finally:
+            result = second.result()
+    return first, result
+
+
 class _Lockstep:
     """The meeting point of the procedures of one :func:`lockstep_map`."""
 
