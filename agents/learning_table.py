@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from envs.files import atomic_write_json, read_json
-from envs.oracle import MIN_FRICTION
-from envs.oracle_labels import OracleLabel, feasible
-from envs.validation import Bounds, check_range
+from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible
+from softgrasp.envs.rig.oracle import MIN_FRICTION
+from softgrasp.envs.util.files import atomic_write_json, read_json
+from softgrasp.envs.util.validation import Bounds, check_range
 
 SCHEMA_VERSION = 1
 MODES = ("nearest", "interpolate")

@@ -38,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from envs.files import atomic_write_json, read_json
-from envs.oracle_labels import OracleLabel, feasible
-from envs.validation import (
+from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible
+from softgrasp.envs.util.files import atomic_write_json, read_json
+from softgrasp.envs.util.validation import (
     Bounds,
     check_choice,
     check_sequence,

@@ -30,10 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.physics.base import GRAVITY_M_S2, step_count
-from envs.physics.bullet import BulletBackend
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics.base import GRAVITY_M_S2, step_count
+from softgrasp.envs.physics.bullet.backend import BulletBackend
 
 SIDE_M = 0.04
 MASS_KG = 0.1
@@ -84,8 +84,8 @@ def main() -> None:
     args = parser.parse_args()
 
     # Imported late so --help stays quick.
-    from envs.oracle import coulomb_force_n, min_grasp_force
-    from envs.trial import grasp_trial
+    from softgrasp.envs.rig.oracle import coulomb_force_n, min_grasp_force
+    from softgrasp.envs.rig.trial import grasp_trial
 
     spec = ObjectSpec(
         "box", (SIDE_M,) * 3, MASS_KG, STIFFNESS_N_PER_M, spring_damping_n_s_per_m=args.damping

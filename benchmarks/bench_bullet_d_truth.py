@@ -4,10 +4,10 @@ For ``--n`` objects drawn (``--seed``) from each family, on ``BulletBackend()`` 
 defaults: the probe (``measure_deformability``) against
 ``RigSetup("bullet").ground_truth_deformability(spec)``, the static solve of Bullet's own
 spring network (tet edges at k, bending links at ``bending_fraction`` k:
-``envs/physics/bullet_stiffness.py``). Per family: |D error| median, p90 and max over every
+``envs/physics/bullet/stiffness.py``). Per family: |D error| median, p90 and max over every
 object, the same over the accepted fits only, fits refused (``fit_ok`` False), probes taken
 lifted, and the median ratio of Bullet's exact D to the particle lattice's exact D
-(``envs/physics/stiffness.py``): the stiffness the two backends give the same spec. Then the
+(``envs/model/stiffness.py``): the stiffness the two backends give the same spec. Then the
 objects more than 8% off, with the probe's own reason.
 
     nice -n 10 .venv/bin/python benchmarks/bench_bullet_d_truth.py [--n 10] [--families train]
@@ -30,11 +30,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.lattice import discretize  # noqa: E402
-from envs.objects import ObjectFamily  # noqa: E402
-from envs.physics.stiffness import static_stiffness_n_per_m  # noqa: E402
-from envs.probes import ProbeSettings, measure_deformability  # noqa: E402
-from envs.rig import RigSetup  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.lattice import discretize  # noqa: E402
+from softgrasp.envs.model.stiffness import static_stiffness_n_per_m  # noqa: E402
+from softgrasp.envs.rig.probes import ProbeSettings, measure_deformability  # noqa: E402
+from softgrasp.envs.rig.setup import RigSetup  # noqa: E402
 
 DEFAULT_FAMILIES = ("train", "unseen", "household_train", "household_unseen")
 REPORT_ABOVE = 0.08
@@ -62,7 +62,7 @@ def main() -> None:
     rows, worst, every, t0 = [], [], [], time.perf_counter()
     try:
         for name in args.families:
-            family, rng = ObjectFamily.load(name), np.random.default_rng(args.seed)
+            family, rng = load_family(name), np.random.default_rng(args.seed)
             errs, ok, lifted, ratio = [], [], 0, []
             for i in range(args.n):
                 spec = family.sample(rng)

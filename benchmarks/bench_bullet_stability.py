@@ -50,12 +50,12 @@ def main() -> None:
 
     import numpy as np
 
-    from envs.objects import ObjectFamily
-    from envs.oracle import coulomb_force_n
-    from envs.physics.base import SimulationDiverged
-    from envs.physics.bullet import BulletBackend
-    from envs.probes import measure_deformability
-    from envs.trial import TrialSettings, grasp_trial
+    from softgrasp.envs.model.families import load_family
+    from softgrasp.envs.physics.base import SimulationDiverged
+    from softgrasp.envs.physics.bullet.backend import BulletBackend
+    from softgrasp.envs.rig.oracle import coulomb_force_n
+    from softgrasp.envs.rig.probes import measure_deformability
+    from softgrasp.envs.rig.trial import TrialSettings, grasp_trial
 
     accel = TrialSettings().lift_peak_accel_m_s2()
     rows, causes = [], Counter()
@@ -63,7 +63,7 @@ def main() -> None:
     rig = BulletBackend()
     try:
         for name in args.families or _families():
-            family = ObjectFamily.load(REPO / "configs" / "objects" / f"{name}.yaml")
+            family = load_family(REPO / "configs" / "objects" / f"{name}.yaml")
             rng = np.random.default_rng(args.seed)
             probe_div = trial_div = any_div = 0
             outcomes: Counter = Counter()

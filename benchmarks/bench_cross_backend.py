@@ -33,11 +33,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.learning_table import LearningTable, TableSettings  # noqa: E402
-from envs.objects import ObjectFamily  # noqa: E402
-from envs.oracle import OracleSettings  # noqa: E402
-from envs.oracle_labels import OracleLabel, label_objects  # noqa: E402
-from envs.squeeze_lift import SqueezeLiftEnv  # noqa: E402
+from softgrasp.agents.learning_table import LearningTable, TableSettings  # noqa: E402
+from softgrasp.envs.labels.oracle_labels import OracleLabel, label_objects  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.rig.oracle import OracleSettings  # noqa: E402
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv  # noqa: E402
 
 BACKENDS = ("particles", "bullet")
 # configs/quick.yaml's oracle and table.
@@ -47,7 +47,7 @@ MAX_FORCE_N = 10.0
 
 
 def _draw(name: str, seed: int, n: int) -> list:
-    family, rng = ObjectFamily.load(name), np.random.default_rng(seed)
+    family, rng = load_family(name), np.random.default_rng(seed)
     return [family.sample(rng) for _ in range(n)]
 
 

@@ -1,4 +1,4 @@
-"""Benchmark of the damping probe (envs/damping_probe.py) against ground truth.
+"""Benchmark of the damping probe (envs/rig/damping_probe.py) against ground truth.
 
 Objects from the "train" and "unseen" families, their spring damping mu replaced by 0 (every
 ``--zero-every``-th object) or a log-uniform draw in [``--mu-low``, ``--mu-high``] N·s/m.
@@ -34,15 +34,16 @@ import scipy.sparse.linalg as spla
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.damping_probe import DampingProbeSettings, measure_damping  # noqa: E402
-from envs.lattice import Lattice, discretize  # noqa: E402
-from envs.objects import ObjectFamily, ObjectSpec  # noqa: E402
-from envs.physics.particle_settings import ParticleSettings, derive  # noqa: E402
-from envs.physics.stiffness import (  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.lattice import Lattice, discretize  # noqa: E402
+from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
+from softgrasp.envs.model.stiffness import (  # noqa: E402
     assemble_stiffness,
     plate_contact_sets,
     static_stiffness_n_per_m,
 )
+from softgrasp.envs.physics.particles.settings import ParticleSettings, derive  # noqa: E402
+from softgrasp.envs.rig.damping_probe import DampingProbeSettings, measure_damping  # noqa: E402
 
 
 def true_damping_n_s_per_m(lattice: Lattice) -> float:
@@ -97,7 +98,7 @@ def objects(n: int, seed: int, mu_low: float, mu_high: float, zero_every: int,
     rng = np.random.default_rng(seed)
     out = []
     for fam in families:
-        family = ObjectFamily.load(fam)
+        family = load_family(fam)
         for i in range(n):
             spec = family.sample(rng)
             mu = 0.0 if zero_every and i % zero_every == zero_every - 1 else math.exp(
@@ -172,15 +173,15 @@ def main(argv: list[str] | None = None) -> None:
             dyn, claim = check_claim(discretize(spec))
             print(f"claim check {spec.shape}: Im F/ω = {dyn:.6g}, D mu/k = {claim:.6g}")
     if args.n:
-        from envs.physics.particles import ParticleBackend
+        from softgrasp.envs.physics.particles.backend import ParticleBackend
 
         batch = len(cfg.speeds_m_s) if args.batch else 1
         print(f"\nparticle backend, batch_size {batch}")
         summary(run(rows, lambda: ParticleBackend(batch_size=batch), cfg, True),
                 args.threshold)
     if args.bullet:
-        from envs.physics.bullet import BulletBackend
-        from envs.physics.bullet_settings import BulletSettings
+        from softgrasp.envs.physics.bullet.backend import BulletBackend
+        from softgrasp.envs.physics.bullet.settings import BulletSettings
 
         small = [(f, s) for f, s in objects(8 * args.bullet, args.seed + 1, args.mu_low,
                                             args.mu_high, 0, ("train",))

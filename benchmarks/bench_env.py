@@ -15,11 +15,11 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import envs
+import softgrasp.envs
 
 
 def plain_rate(backend: str, episodes: int) -> float:
-    env = gym.make(envs.ENV_ID, backend=backend)
+    env = gym.make(softgrasp.envs.ENV_ID, backend=backend)
     env.reset(seed=0)
     env.step(np.zeros(1, dtype=np.float32))
     t0 = time.perf_counter()
@@ -31,7 +31,7 @@ def plain_rate(backend: str, episodes: int) -> float:
 
 
 def vector_rate(backend: str, episodes: int, workers: int) -> float:
-    vec = gym.make_vec(envs.ENV_ID, num_envs=workers, vectorization_mode="async",
+    vec = gym.make_vec(softgrasp.envs.ENV_ID, num_envs=workers, vectorization_mode="async",
                        backend=backend)
     vec.reset(seed=0)
     action = np.zeros((workers, 1), dtype=np.float32)

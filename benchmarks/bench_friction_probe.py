@@ -1,6 +1,7 @@
 """Accuracy of the friction (slip) probe against the spec's true friction (particle backend).
 
-Per family draw, ``envs.probes.measure_friction`` (batch 1) is scored by |mu_hat / mu - 1|:
+Per family draw, ``softgrasp.envs.rig.probes.measure_friction`` (batch 1) is scored by |mu_hat / mu
+- 1|:
 median, p90, max, the share above 5% and 10%, and the wall time per probe. ``before`` is the
 probe's old settings (max_friction 2, a 0.2 s lift, 6 readings, every reading kept; weighed
 on approach as today, not at rest as it was); ``default`` is today's (a firmer squeeze, a
@@ -23,9 +24,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.objects import ObjectFamily  # noqa: E402
-from envs.probes import FrictionProbeSettings, measure_friction  # noqa: E402
-from envs.rig import RigSetup  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.rig.probes import FrictionProbeSettings, measure_friction  # noqa: E402
+from softgrasp.envs.rig.setup import RigSetup  # noqa: E402
 
 FAMILIES = (("train_friction", 0), ("unseen_friction", 1), ("household_train", 0),
             ("household_unseen", 1))
@@ -35,7 +36,7 @@ VARIANTS = {"before": replace(FrictionProbeSettings(), max_friction=2.0, lift_du
 
 
 def run(family: str, seed: int, n: int, cfg: FrictionProbeSettings) -> tuple[np.ndarray, float]:
-    fam = ObjectFamily.load(family)
+    fam = load_family(family)
     rng = np.random.default_rng(seed)
     specs = [fam.sample(rng) for _ in range(n)]
     rig = RigSetup("particles")

@@ -42,10 +42,10 @@ from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.grip_controllers import SlipReflex, TableForce  # noqa: E402
-from envs.grip_force import GripForceEnv  # noqa: E402
-from evaluation.grip_config import load_grip_config  # noqa: E402
-from evaluation.grip_force_eval import build_table, draw_specs, run_episode, summarize  # noqa: E402
+from softgrasp.agents.grip.controllers import SlipReflex, TableForce  # noqa: E402
+from softgrasp.envs.grip_force import GripForceEnv  # noqa: E402
+from softgrasp.experiments.grip.config import load_grip_config  # noqa: E402
+from softgrasp.experiments.grip.evaluate import build_table, draw_specs, run_episode, summarize  # noqa: E402
 
 SWEEP_EPISODE_SEED = 20_000_000
 GRID = {"grip_load_ratio": (1.05, 1.1, 1.2, 1.3, 1.5),

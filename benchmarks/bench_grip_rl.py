@@ -3,7 +3,7 @@
     python benchmarks/bench_grip_rl.py --variant 'NAME:rl.algorithms=[SAC];rl.total_timesteps=5000'
 
 Each ``--variant`` is a name and ``;``-separated ``key=value`` overrides of the config (as
-``grip_force_eval --set``). Every variant trains exactly as ``evaluation.grip_force_eval``
+``grip_force_eval --set``). Every variant trains exactly as ``softgrasp.experiments.grip.evaluate``
 does (same table, same training objects, same seeds), then each of its policies and the
 config's slip reflex meet the same held-out draw of the train family (``--seed``, not the
 table's ``train_seed`` nor the reflex sweep's 300 and 400; never the unseen test objects),
@@ -30,12 +30,12 @@ from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.grip_controllers import PolicyController, SlipReflex, TableForce  # noqa: E402
-from agents.grip_sb3 import make_transform  # noqa: E402
-from envs.grip_force import GripForceEnv  # noqa: E402
-from evaluation.config import apply_overrides, from_dict, to_dict  # noqa: E402
-from evaluation.grip_config import GripEvalConfig  # noqa: E402
-from evaluation.grip_force_eval import (  # noqa: E402
+from softgrasp.agents.grip.controllers import PolicyController, SlipReflex, TableForce  # noqa: E402
+from softgrasp.agents.grip.sb3 import make_transform  # noqa: E402
+from softgrasp.envs.grip_force import GripForceEnv  # noqa: E402
+from softgrasp.experiments.config import apply_overrides, from_dict, to_dict  # noqa: E402
+from softgrasp.experiments.grip.config import GripEvalConfig  # noqa: E402
+from softgrasp.experiments.grip.evaluate import (  # noqa: E402
     build_table,
     draw_specs,
     run_episode,

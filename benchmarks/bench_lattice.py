@@ -14,8 +14,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from envs.lattice import discretize
-from envs.objects import OBJECTS_DIR, ObjectSpec
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import OBJECTS_DIR, ObjectSpec
 
 PEAR = str(OBJECTS_DIR / "meshes" / "pear.obj")
 CASES = [

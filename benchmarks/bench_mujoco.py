@@ -12,7 +12,7 @@ minimum-jerk profile as the rig's lift. Ground, palms and object collide with fr
 ``FRICTION``; palms and ground do not.
 
 E is the *nominal* modulus of the particle lattice: its exact static stiffness D read as
-a bar, E = D L / A (``evaluation.baselines.estimated_modulus_pa``). The static stiffness
+a bar, E = D L / A (``softgrasp.experiments.baselines.estimated_modulus_pa``). The static stiffness
 MuJoCo gives for that E is measured without gravity from the palm travel between two
 squeeze forces, so the two models' D can be compared like for like.
 """
@@ -23,7 +23,7 @@ import math
 import time
 from dataclasses import dataclass
 
-from envs.physics.base import lift_profile
+from softgrasp.envs.physics.base import lift_profile
 
 SIDE_M = 0.04
 MASS_KG = 0.05
@@ -151,12 +151,13 @@ def squeeze_trial(n: int, young_pa: float, force_n: float) -> MujocoTrial:
 
 
 def oracle_label(n: int, young_pa: float):
-    """F* of the flexcomp cube by the oracle's own search (``envs.oracle.iterative_lifting``,
+    """F* of the flexcomp cube by the oracle's own search
+    (``softgrasp.envs.rig.oracle.iterative_lifting``,
     default settings, one trial at a time), and its wall seconds. MuJoCo's trial has no
     crush, so the scan above F* runs to the cap."""
-    from envs.oracle import OracleSettings, coulomb_force_n, iterative_lifting
-    from envs.physics.base import lift_peak_accel_m_s2
-    from envs.trial import GraspOutcome
+    from softgrasp.envs.physics.base import lift_peak_accel_m_s2
+    from softgrasp.envs.rig.oracle import OracleSettings, coulomb_force_n, iterative_lifting
+    from softgrasp.envs.rig.trial import GraspOutcome
 
     cfg = OracleSettings()
     accel = lift_peak_accel_m_s2(LIFT_M, LIFT_S)
@@ -201,9 +202,9 @@ def static_stiffness_n_per_m(n: int, young_pa: float) -> tuple[float, float]:
 
 
 def main() -> None:
-    from envs.lattice import discretize
-    from envs.objects import ObjectSpec
-    from envs.physics.stiffness import static_stiffness_n_per_m as exact_d
+    from softgrasp.envs.model.lattice import discretize
+    from softgrasp.envs.model.objects import ObjectSpec
+    from softgrasp.envs.model.stiffness import static_stiffness_n_per_m as exact_d
 
     spec = ObjectSpec("box", (SIDE_M,) * 3, MASS_KG, 500.0, friction=FRICTION)
     d3 = exact_d(discretize(spec, alpha_m=0.02))

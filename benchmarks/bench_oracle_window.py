@@ -23,9 +23,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.objects import ObjectFamily, ObjectSpec  # noqa: E402
-from envs.oracle import OracleSettings, coulomb_force_n  # noqa: E402
-from envs.rig import RigSetup  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
+from softgrasp.envs.rig.oracle import OracleSettings, coulomb_force_n  # noqa: E402
+from softgrasp.envs.rig.setup import RigSetup  # noqa: E402
 
 QUICK_ORACLE = OracleSettings(start_fraction=0.6, growth=1.3, max_force_n=30.0, tol=0.02)
 SOFT_K_N_PER_M = (150.0, 300.0)
@@ -37,7 +38,7 @@ INFEASIBLE_SWEEP_FROM = 0.1  # x the Coulomb estimate
 def objects(per_group: int, seed: int = 0) -> list[tuple[str, ObjectSpec]]:
     """``per_group`` objects each from train and unseen, and from unseen's soft, heavy end."""
     rng = np.random.default_rng(seed)
-    train, unseen = ObjectFamily.load("train"), ObjectFamily.load("unseen")
+    train, unseen = load_family("train"), load_family("unseen")
     out = [("train", train.sample(rng)) for _ in range(per_group)]
     out += [("unseen", unseen.sample(rng)) for _ in range(per_group)]
     for _ in range(per_group):

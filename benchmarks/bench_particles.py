@@ -34,14 +34,14 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-import envs.physics.particle_settings as particle_settings  # noqa: E402
-from envs.lattice import discretize  # noqa: E402
-from envs.objects import ObjectSpec  # noqa: E402
-from envs.oracle import min_grasp_force  # noqa: E402
-from envs.physics import particle_kernel  # noqa: E402
-from envs.physics.base import SimulationDiverged  # noqa: E402
-from envs.physics.particles import ParticleBackend  # noqa: E402
-from envs.trial import TrialSettings, grasp_trial  # noqa: E402
+import softgrasp.envs.physics.particles.settings as particle_settings  # noqa: E402
+from softgrasp.envs.model.lattice import discretize  # noqa: E402
+from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
+from softgrasp.envs.physics.base import SimulationDiverged  # noqa: E402
+from softgrasp.envs.physics.particles import kernel as particle_kernel  # noqa: E402
+from softgrasp.envs.physics.particles.backend import ParticleBackend  # noqa: E402
+from softgrasp.envs.rig.oracle import min_grasp_force  # noqa: E402
+from softgrasp.envs.rig.trial import TrialSettings, grasp_trial  # noqa: E402
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, friction=0.5)
 DAMPED = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, 0.05, friction=0.5)
@@ -113,7 +113,7 @@ def energy_drift() -> list[str]:
 
 def _bullet_trial_rate(lat, trial: TrialSettings) -> float:
     """PyBullet grasp trials/s on the same lattice and trial, for the side-by-side column."""
-    from envs.physics.bullet import BulletBackend
+    from softgrasp.envs.physics.bullet.backend import BulletBackend
 
     be = BulletBackend()
     try:

@@ -1,9 +1,10 @@
 """Accuracy of the deformability probe against the exact static stiffness (particle backend).
 
-For each object of a family draw, the probe (``envs.probes.measure_deformability``, batch 1,
+For each object of a family draw, the probe (``softgrasp.envs.rig.probes.measure_deformability``,
+batch 1,
 ``RigSetup("particles").make_backend()``) is scored against the ground truth
 ``RigSetup("particles").ground_truth_deformability(spec)``: the lattice's exact stiffness
-between two rigid gripping plates (``envs/physics/stiffness.py`` defines it).
+between two rigid gripping plates (``envs/model/stiffness.py`` defines it).
 
 ``before`` is the probe as it was (kept here, ``legacy_probe``): a light touch of 0.05 N
 sets x = 0, then 0.5, 1, 1.5, 2 N are held with the object on the ground, x read on the palm
@@ -33,11 +34,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.objects import ObjectFamily, ObjectSpec  # noqa: E402
-from envs.physics.base import GraspBackend  # noqa: E402
-from envs.probes import ProbeSettings, check_fit, fit_line, measure_deformability  # noqa: E402
-from envs.rig import RigSetup  # noqa: E402
-from envs.trial import close_to_touch, sample  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
+from softgrasp.envs.physics.base import GraspBackend  # noqa: E402
+from softgrasp.envs.rig.probes import ProbeSettings, check_fit, fit_line, measure_deformability  # noqa: E402
+from softgrasp.envs.rig.setup import RigSetup  # noqa: E402
+from softgrasp.envs.rig.trial import close_to_touch, sample  # noqa: E402
 
 DEFAULT_SETS = ("unseen:1:150", "train:0:100")
 LEGACY_FORCES_N = (0.5, 1.0, 1.5, 2.0)
@@ -67,7 +69,7 @@ class Row:
 
 def draws(family: str, seed: int, n: int) -> list[ObjectSpec]:
     """The first ``n`` draws of ``family`` from ``np.random.default_rng(seed)``."""
-    fam, rng = ObjectFamily.load(family), np.random.default_rng(seed)
+    fam, rng = load_family(family), np.random.default_rng(seed)
     return [fam.sample(rng) for _ in range(n)]
 
 

@@ -36,11 +36,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import ray  # noqa: E402
 
-from envs.executors import ExecutorSettings  # noqa: E402
-from envs.objects import ObjectFamily  # noqa: E402
-from envs.oracle_labels import label_objects  # noqa: E402
-from envs.parallel import map_jobs  # noqa: E402
-from evaluation.config import load_config  # noqa: E402
+from softgrasp.envs.labels.executors import ExecutorSettings  # noqa: E402
+from softgrasp.envs.labels.oracle_labels import label_objects  # noqa: E402
+from softgrasp.envs.labels.parallel import map_jobs  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.experiments.config import load_config  # noqa: E402
 
 WORKERS = (1, 2)
 RAY = ExecutorSettings("ray", "local")
@@ -81,10 +81,10 @@ def sb3_time_split(cfg, specs, trials: int) -> None:
     from collections import Counter
     from dataclasses import replace
 
-    import agents.sb3_warm_start as warm
-    from agents.sb3_regressor import SB3Regressor
-    from envs.oracle_labels import feasible
-    from envs.squeeze_lift import SqueezeLiftEnv
+    import softgrasp.agents.sb3.warm_start as warm
+    from softgrasp.agents.sb3.regressor import SB3Regressor
+    from softgrasp.envs.labels.oracle_labels import feasible
+    from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
     spent: Counter[str] = Counter()
 
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     cfg = load_config(args.config)
     env_kwargs = cfg.env_kwargs()
-    family = ObjectFamily.load(cfg.env.object_family)
+    family = load_family(cfg.env.object_family)
     rng = np.random.default_rng(0)
     if args.sb3:
         sb3_time_split(cfg, [family.sample(rng) for _ in range(args.sb3_labels)],

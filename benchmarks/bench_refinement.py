@@ -23,12 +23,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.learning_table import LearningTable, TableSettings  # noqa: E402
-from envs.objects import ObjectFamily  # noqa: E402
-from envs.oracle import OracleSettings  # noqa: E402
-from envs.oracle_labels import feasible, label_objects  # noqa: E402
-from envs.squeeze_lift import SqueezeLiftEnv  # noqa: E402
-from evaluation.scoring import recursive_refinement  # noqa: E402
+from softgrasp.agents.learning_table import LearningTable, TableSettings  # noqa: E402
+from softgrasp.envs.labels.oracle_labels import feasible, label_objects  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.rig.oracle import OracleSettings  # noqa: E402
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv  # noqa: E402
+from softgrasp.experiments.scoring import recursive_refinement  # noqa: E402
 
 ENV = {"backend": "particles", "object_family": "train", "max_force_n": 10.0}
 ORACLE = OracleSettings(start_fraction=0.6, growth=1.3, max_force_n=30.0, tol=0.02)
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cache-dir", type=Path, default=Path("runs/oracle_cache"))
     args = ap.parse_args(argv)
-    family = ObjectFamily.load("train")
+    family = load_family("train")
     rng = np.random.default_rng(0)
     train_specs = [family.sample(rng) for _ in range(args.train)]
     rng = np.random.default_rng(STREAM_SEED)

@@ -35,12 +35,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.sb3_regressor import SB3Regressor, SB3Settings  # noqa: E402
-from envs import V1_KWARGS  # noqa: E402
-from envs.objects import ObjectFamily  # noqa: E402
-from envs.oracle import OracleSettings  # noqa: E402
-from envs.oracle_labels import feasible, label_objects  # noqa: E402
-from envs.rig import RigSetup  # noqa: E402
+from softgrasp.agents.sb3.regressor import SB3Regressor, SB3Settings  # noqa: E402
+from softgrasp.envs import V1_KWARGS  # noqa: E402
+from softgrasp.envs.labels.oracle_labels import feasible, label_objects  # noqa: E402
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.objects import ObjectFamily  # noqa: E402
+from softgrasp.envs.rig.oracle import OracleSettings  # noqa: E402
+from softgrasp.envs.rig.setup import RigSetup  # noqa: E402
 
 ENV_KWARGS = {"backend": "particles", "control_mode": "force", "object_family": "train",
               "max_force_n": 10.0}
@@ -93,7 +94,7 @@ def variant_settings(name: str, seed: int, timesteps: int, n_envs: int,
 
 def env_kwargs(reward: str, force_cost: float | None,
                family: ObjectFamily | None = None) -> dict[str, object]:
-    """The training envs' kwargs: v0's or v1's reward (``envs.V1_KWARGS``), objects drawn
+    """The training envs' kwargs: v0's or v1's reward (``softgrasp.envs.V1_KWARGS``), objects drawn
     from ``family`` (default: the train family)."""
     if reward == "v1":
         kwargs = {**ENV_KWARGS, **V1_KWARGS}
@@ -129,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     extra = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
-    family = ObjectFamily.load("train")
+    family = load_family("train")
     rng = np.random.default_rng(12345)  # objects: fixed across seeds and variants
     split = args.train_shapes is not None or args.test_shapes is not None
     if split:

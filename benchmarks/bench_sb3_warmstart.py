@@ -19,12 +19,12 @@ from dataclasses import replace
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.sb3_regressor import SB3Regressor, SB3Settings
-from envs.objects import ObjectFamily
-from envs.oracle_labels import OracleLabel, feasible, label_objects
-from envs.rig import SimulationDiverged
-from envs.squeeze_lift import SqueezeLiftEnv
-from envs.trial import grasp_trial
+from softgrasp.agents.sb3.regressor import SB3Regressor, SB3Settings
+from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible, label_objects
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.rig.setup import SimulationDiverged
+from softgrasp.envs.rig.trial import grasp_trial
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
 
 def _score(agent: SB3Regressor, labels: list[OracleLabel]) -> dict[str, float]:
@@ -91,7 +91,7 @@ def main() -> None:
     logging.basicConfig(level=logging.WARNING)
 
     env_kwargs = {"backend": "particles", "object_family": args.family}
-    family = ObjectFamily.load(args.family)
+    family = load_family(args.family)
     rng_train, rng_test = np.random.default_rng(1), np.random.default_rng(2)
     train_specs = [family.sample(rng_train) for _ in range(args.train_labels)]
     test_specs = [family.sample(rng_test) for _ in range(args.test_labels)]

@@ -46,12 +46,12 @@ import numpy as np
 SRC = os.environ.get("BENCH_SPEED_SRC") or str(Path(__file__).resolve().parents[1])
 sys.path[:0] = [SRC, str(Path(__file__).resolve().parent)]
 
-from envs.lattice import discretize  # noqa: E402
-from envs.objects import ObjectSpec  # noqa: E402
-from envs.oracle import min_grasp_force  # noqa: E402
-from envs.physics.particles import ParticleBackend  # noqa: E402
-from envs.physics.stiffness import static_stiffness_n_per_m  # noqa: E402
-from envs.trial import TrialSettings, grasp_trial  # noqa: E402
+from softgrasp.envs.model.lattice import discretize  # noqa: E402
+from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
+from softgrasp.envs.model.stiffness import static_stiffness_n_per_m  # noqa: E402
+from softgrasp.envs.physics.particles.backend import ParticleBackend  # noqa: E402
+from softgrasp.envs.rig.oracle import min_grasp_force  # noqa: E402
+from softgrasp.envs.rig.trial import TrialSettings, grasp_trial  # noqa: E402
 
 K = 500.0
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, K, friction=0.5)
@@ -125,7 +125,8 @@ def _trial_rate(be, spec: ObjectSpec, forces, lat, repeats: int) -> tuple[float,
 
 def _label_pair(lat, repeats: int) -> tuple[float, float, object]:
     """Median wall seconds of one oracle label of the cube at B = 1, serial and with a spare
-    backend speculating (``envs.oracle_speculation``), alternating which goes first."""
+    backend speculating (``softgrasp.envs.rig.oracle_speculation``), alternating which goes
+    first."""
     be, spare = ParticleBackend(1), ParticleBackend(1)
     res = min_grasp_force(be, CUBE, lattice=lat)
     min_grasp_force(be, CUBE, lattice=lat, spare=spare)
@@ -139,7 +140,7 @@ def _label_pair(lat, repeats: int) -> tuple[float, float, object]:
 
 
 def trials_and_labels(rows: list[str], repeats: int, mujoco: bool) -> None:
-    from envs.physics.bullet import BulletBackend
+    from softgrasp.envs.physics.bullet.backend import BulletBackend
 
     lat27 = discretize(CUBE, alpha_m=ALPHA_27)
     bullet = BulletBackend()
@@ -196,12 +197,12 @@ def trials_and_labels(rows: list[str], repeats: int, mujoco: bool) -> None:
                      f"{'met' if label_s <= 0.5 else 'missed'}; " if target else "") + note)
     _row(rows, "oracle label, PyBullet, 27 nodes", f"{bullet_label_s:.1f} s", "",
          f"{len(bullet_label.trials)} trials")
-    from envs.rig import RigSetup
+    from softgrasp.envs.rig.setup import RigSetup
 
     d_bullet = RigSetup("bullet").ground_truth_deformability(CUBE)
     _row(rows, f"static D, 3x3x3: particles (k={K:g}) / PyBullet (k={K:g})",
          f"{static_stiffness_n_per_m(lat27):.0f} / {d_bullet:.0f} N/m", "",
-         "PyBullet: its fine quasi-static probe (envs.rig)")
+         "PyBullet: its fine quasi-static probe (softgrasp.envs.rig.setup)")
 
 
 def _episodes(vec, episodes: int) -> float:
@@ -223,11 +224,11 @@ def _one_env(episodes: int, parallel_probes: bool = False,
     """(wall, CPU) episodes/s of one env, fresh objects."""
     import gymnasium as gym
 
-    import envs
+    import softgrasp.envs
 
     # Named only when on: --compare runs this on checkouts from before the option.
     extra = {"parallel_probes": True} if parallel_probes else {}
-    env = gym.make(envs.ENV_ID, backend=backend, **extra)
+    env = gym.make(softgrasp.envs.ENV_ID, backend=backend, **extra)
     env.reset(seed=0)
     env.step(np.zeros(1, dtype=np.float32))
     t0, c0 = time.perf_counter(), time.process_time()
@@ -247,14 +248,14 @@ VEC_KINDS = {"serial": "8 envs, one process, one after another",
 def _vec_env(kind: str):
     import gymnasium as gym
 
-    import envs
-    from envs.vector import make_vector_env
+    import softgrasp.envs
+    from softgrasp.envs.vector import make_vector_env
 
     if kind == "serial":
         return make_vector_env(8, native=False, backend="particles")
     if kind == "subprocesses":
         return make_vector_env(8, asynchronous=True, backend="particles")
-    return gym.make_vec(envs.ENV_ID, num_envs=8, vectorization_mode="vector_entry_point",
+    return gym.make_vec(softgrasp.envs.ENV_ID, num_envs=8, vectorization_mode="vector_entry_point",
                         backend="particles")
 
 

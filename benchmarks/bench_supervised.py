@@ -8,7 +8,7 @@ split into ``--folds`` folds, ``--repeats`` times with different shuffles (seed 
 each fold is predicted by every method fitted on the other folds. All margins are 0, so the
 error is the model's own: |log(prediction / truth)|, truth being F* (force) or the palm
 travel at F* (travel). Methods: the MLP and ridge regressors of
-:mod:`agents.supervised_regressor` (default settings; ridge at its own best penalty), the
+:mod:`softgrasp.agents.supervised_regressor` (default settings; ridge at its own best penalty), the
 learning table with the run's settings (interpolated and nearest), and the constant: the
 training median of F*/W (or of the travel) — the weight_ratio baseline. Only training-family
 labels are used: nothing is tuned on the unseen family.
@@ -27,11 +27,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.learning_table import LearningTable  # noqa: E402
-from agents.supervised_regressor import SupervisedRegressor, SupervisedSettings  # noqa: E402
-from envs.oracle_labels import OracleLabel, feasible  # noqa: E402
-from envs.squeeze_lift import SqueezeLiftEnv  # noqa: E402
-from evaluation.config import load_config  # noqa: E402
+from softgrasp.agents.learning_table import LearningTable  # noqa: E402
+from softgrasp.agents.supervised_regressor import SupervisedRegressor, SupervisedSettings  # noqa: E402
+from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible  # noqa: E402
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv  # noqa: E402
+from softgrasp.experiments.config import load_config  # noqa: E402
 
 QUANTILE = 0.9
 RIDGE_WEIGHT_DECAY = 1e-4

@@ -21,10 +21,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.learning_table import LearningTable  # noqa: E402
-from envs.oracle_labels import OracleLabel, feasible  # noqa: E402
-from envs.squeeze_lift import SqueezeLiftEnv  # noqa: E402
-from evaluation.config import load_config  # noqa: E402
+from softgrasp.agents.learning_table import LearningTable  # noqa: E402
+from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible  # noqa: E402
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv  # noqa: E402
+from softgrasp.experiments.config import load_config  # noqa: E402
 
 MARGINS = (0.0, 0.025, 0.05, 0.075, 0.10, 0.15, 0.20)
 

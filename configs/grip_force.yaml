@@ -1,5 +1,5 @@
 # SoftGrasp/GripForce-v0 experiment (docs/grip_force.md):
-#   python -m evaluation.grip_force_eval --config configs/grip_force.yaml --out reports/grip_force
+#   python -m softgrasp.experiments.grip.evaluate --config configs/grip_force.yaml --out reports/grip_force
 backend: particles
 train_family: train
 train_objects: 24          # oracle labels of the table, and the RL training pool

@@ -12,22 +12,22 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.grip_schedule import PHASES, EpisodePlan, GripSchedule, draw_plan, load_n
-from envs.grip_sensing import (
+from softgrasp.envs.model.objects import ObjectFamily, ObjectSpec
+from softgrasp.envs.physics import SimulationDiverged
+from softgrasp.envs.physics.base import CarryBackend, Sensors
+from softgrasp.envs.rig.grip_schedule import PHASES, EpisodePlan, GripSchedule, draw_plan, load_n
+from softgrasp.envs.rig.grip_sensing import (
     SlipSensor,
     StrainGauge,
     grip_height_m,
     rest_layer_tolerance_m,
     surface_layers,
 )
-from envs.objects import ObjectFamily, ObjectSpec
-from envs.physics import SimulationDiverged
-from envs.physics.base import CarryBackend, Sensors
-from envs.probes import ProbeSettings
-from envs.rig import DEFAULT_BACKEND
-from envs.squeeze_lift import SqueezeLiftEnv, action_to_command
-from envs.trial import TrialSettings, close_to_touch
-from envs.validation import Bounds, check_choice, check_range
+from softgrasp.envs.rig.probes import ProbeSettings
+from softgrasp.envs.rig.setup import DEFAULT_BACKEND
+from softgrasp.envs.rig.trial import TrialSettings, close_to_touch
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv, action_to_command
+from softgrasp.envs.util.validation import Bounds, check_choice, check_range
 
 ACTION_MODES = ("absolute", "delta")
 _FORCE_MAX_N = 100.0
@@ -74,7 +74,7 @@ class GripForceEnv(gym.Env):
     ## Description
     Closed-loop grip-force regulation. ``reset`` draws a soft object and probes it exactly
     as SoftGrasp/SqueezeLift-v0 does (weight, D, damping, extents), rebuilds the rig, closes
-    the palms to touch and draws the episode's disturbances (``envs/grip_schedule.py``).
+    the palms to touch and draws the episode's disturbances (``envs/rig/grip_schedule.py``).
     Each ``step`` is one control period (1 / ``control_hz``; 20 ms by default) in which the
     agent's squeeze force set-point is ramped in and held. The episode runs through four
     phases: squeeze (object on the ground), lift (minimum jerk to the trial's h), carry (a
@@ -126,11 +126,11 @@ class GripForceEnv(gym.Env):
     ``terminated`` when the object is lost (its grip trails the palms by more than the
     trial's ``slip_tolerance_m``), crushed, or the simulation diverged (``info["error"]``
     holds the message; the observation stays finite). ``truncated`` at the end of the
-    schedule. ``info["outcome"]`` uses v0's classes and order (``envs/trial.py``): crushed
+    schedule. ``info["outcome"]`` uses v0's classes and order (``envs/rig/trial.py``): crushed
     (strain above the limit while held), dropped (the lowest point rose less than
     ``drop_fraction`` of the palms' rise), slipped (trailing by more than the tolerance),
     success. One difference: the trail is that of the gripped surface layers (the nodes at
-    the palms when the lift began, ``envs/grip_sensing.py``), not of the lowest point,
+    the palms when the lift began, ``envs/rig/grip_sensing.py``), not of the lowest point,
     which on a soft object sags and rings under the carry's accelerations with no slip.
 
     ## Info (after ``step``)
@@ -141,7 +141,7 @@ class GripForceEnv(gym.Env):
     | ``grip_force_n`` | the mean sensed palm force at the end of the step, N |
     | ``load_n`` | the true tangential load the palms must carry now, m·|g_eff − a| (analysis only) |
     | ``min_force_n`` | the quasi-static minimum load / (2 μ), true μ (analysis only; 0 before the lift) |
-    | ``strain`` | the squeeze strain now (``envs.trial.squeeze_strain``) |
+    | ``strain`` | the squeeze strain now (``softgrasp.envs.rig.trial.squeeze_strain``) |
     | ``trail_m`` | how far the gripped layers trail the palms' rise since the lift began, m |
     | ``slip_event`` | whether a palm's slip speed exceeded ``slip_event_m_s`` this step |
     | ``error`` | the divergence message, else None |
@@ -369,7 +369,7 @@ class GripForceEnv(gym.Env):
         return rise - (grip_height_m(self._pts[0], self._layers) - self._grip0_m)
 
     def _judge(self, s: Sensors) -> str:
-        """v0's classification (``envs/trial.py``) of the state now; crush judged apart."""
+        """v0's classification (``envs/rig/trial.py``) of the state now; crush judged apart."""
         b = self._before
         if b is None:
             return "dropped"

@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from envs.oracle import MIN_FRICTION, coulomb_force_n
-from envs.validation import Bounds, check_range
+from softgrasp.envs.rig.oracle import MIN_FRICTION, coulomb_force_n
+from softgrasp.envs.util.validation import Bounds, check_range
 
 FORCE_REFERENCES = ("max_force", "coulomb")
 """What the force cost divides the steady force by: v0's ``max_force_n``, or v1's Coulomb

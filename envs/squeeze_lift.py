@@ -11,18 +11,19 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.catalogue import ObjectCatalogue, family_friction
-from envs.damping_probe import measure_damping
-from envs.lattice import discretize
-from envs.objects import ObjectFamily, ObjectSpec
-from envs.physics import BACKENDS, GraspBackend, SimulationDiverged
-from envs.physics.ragged import beside, in_lockstep
-from envs.probes import ProbeSettings, measure_deformability, measure_friction
-from envs.render import SceneView
-from envs.reward import RewardWeights, grasp_reward
-from envs.rig import DEFAULT_BACKEND, RigSetup
-from envs.trial import CONTROL_MODES, TrialSettings, grasp_trial
-from envs.video import FrameRecorder
+from softgrasp.envs.model.catalogue import ObjectCatalogue
+from softgrasp.envs.model.families import family_friction, load_family
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectFamily, ObjectSpec
+from softgrasp.envs.physics import BACKENDS, GraspBackend, SimulationDiverged
+from softgrasp.envs.physics.ragged import beside, in_lockstep
+from softgrasp.envs.physics.render import SceneView
+from softgrasp.envs.reward import RewardWeights, grasp_reward
+from softgrasp.envs.rig.damping_probe import measure_damping
+from softgrasp.envs.rig.probes import ProbeSettings, measure_deformability, measure_friction
+from softgrasp.envs.rig.setup import DEFAULT_BACKEND, RigSetup
+from softgrasp.envs.rig.trial import CONTROL_MODES, TrialSettings, grasp_trial
+from softgrasp.envs.rig.video import FrameRecorder
 
 # Finite observation bounds: far beyond any object the shipped families draw.
 _WEIGHT_MAX_N = 100.0
@@ -127,7 +128,7 @@ class SqueezeLiftEnv(gym.Env):
     ## Info (after ``step``)
     | Key | Meaning |
     |-----|---------|
-    | ``outcome`` | "success", "slipped", "dropped", "crushed" (strain above the limit while held) or "diverged" (see ``envs/trial.py``) |
+    | ``outcome`` | "success", "slipped", "dropped", "crushed" (strain above the limit while held) or "diverged" (see ``envs/rig/trial.py``) |
     | ``command`` | the command applied, N (force mode) or m (displacement mode) |
     | ``steady_force_n`` | mean palm force before lifting, N |
     | ``palm_travel_m`` | each palm's travel from touch, m |
@@ -162,7 +163,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
     | ``render_mode`` | str or None | None | "rgb_array" or "human" (PyBullet GUI) |
-    | ``record_trial`` | bool | False | with "rgb_array": ``step`` returns the trial's frames as ``info["frames"]``, (T, H, W, 3) uint8 (``envs/video.py``; ``write_video`` makes an mp4 or gif) |
+    | ``record_trial`` | bool | False | with "rgb_array": ``step`` returns the trial's frames as ``info["frames"]``, (T, H, W, 3) uint8 (``envs/rig/video.py``; ``write_video`` makes an mp4 or gif) |
     | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
     | ``trial_settings`` | TrialSettings or None | None | lift height, timing and tolerances of the grasp trial |
     | ``parallel_probes`` | bool | False | particles only: the damping probe runs on a second backend beside the deformability probe, on another core (the same observation, bit for bit; pays where a core is free) |
@@ -440,7 +441,7 @@ def _make_sampler(family: str | ObjectFamily | Sequence[ObjectSpec]):
     if isinstance(family, (ObjectFamily, ObjectCatalogue)):
         return family.sample
     if isinstance(family, str) or hasattr(family, "__fspath__"):
-        return ObjectFamily.load(family).sample
+        return load_family(family).sample
     specs = list(family)
     if not specs or not all(isinstance(s, ObjectSpec) for s in specs):
         raise ValueError("object_family must be a family name, a path, an ObjectFamily or a"

@@ -11,7 +11,8 @@ are already the next object's (its reset); the finished grasp's are in
 
 With the particle backend it is :class:`LockstepVectorEnv`: the N envs in one process,
 their objects stepped together in one kernel pass at a time (bit for bit the results of N
-single envs with the same seeds); ``envs.vector_sb3.LockstepVecEnv`` gives SB3 the same.
+single envs with the same seeds); ``softgrasp.agents.sb3.vec_env.LockstepVecEnv`` gives SB3 the
+same.
 
 ``make_vec`` uses it when ``vectorization_mode`` is left at its default; asking for
 ``"sync"`` or ``"async"`` explicitly gets Gymnasium's own classes with their NEXT_STEP
@@ -29,7 +30,7 @@ import numpy as np
 from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, VectorEnv
 from gymnasium.vector.utils import iterate
 
-from envs.physics.ragged import lockstep_map
+from softgrasp.envs.physics.ragged import lockstep_map
 
 
 def make_vector_env(num_envs: int = 1, *, asynchronous: bool = False, native: bool | None = None,
@@ -38,7 +39,7 @@ def make_vector_env(num_envs: int = 1, *, asynchronous: bool = False, native: bo
     constructor. ``asynchronous=True``: one process each. Else, with the particle backend
     (``native`` None or True), :class:`LockstepVectorEnv`: the N envs in one process, their
     N objects stepped in shared passes; ``native=False`` or PyBullet: one after another."""
-    from envs import ENV_ID
+    from softgrasp.envs import ENV_ID
 
     if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
         raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
@@ -78,7 +79,7 @@ class _Replay:
 
 class LockstepVectorEnv(SyncVectorEnv):
     """``SyncVectorEnv`` whose sub-envs run their resets (probes) and steps (grasps) in
-    lockstep (``envs.physics.ragged.lockstep_map``): the N objects step in one kernel pass
+    lockstep (``softgrasp.envs.physics.ragged.lockstep_map``): the N objects step in one kernel pass
     at a time, on every core, instead of one env after another.
 
     Each sub-env runs exactly the calls ``SyncVectorEnv`` would make, with the same

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from envs.physics.base import GRAVITY_M_S2, Sensors, as_batch, lift_profile
+from softgrasp.envs.physics.base import GRAVITY_M_S2, Sensors, as_batch, lift_profile
 
 
 class AnalyticRig:

@@ -1,4 +1,4 @@
-"""``import envs`` leaves every loaded BLAS on one thread, unless told otherwise."""
+"""``import softgrasp.envs`` leaves every loaded BLAS on one thread, unless told otherwise."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from envs.blas import BLAS_THREADS_VAR, blas_threads_setting
+from softgrasp.envs.util.blas import BLAS_THREADS_VAR, blas_threads_setting
 
 ROOT = Path(__file__).resolve().parents[1]
-PROBE = ("import json, envs; from threadpoolctl import threadpool_info;"
+PROBE = ("import json, softgrasp.envs; from threadpoolctl import threadpool_info;"
          " print(json.dumps([i['num_threads'] for i in threadpool_info()"
          " if i['user_api'] == 'blas']))")
 

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.physics import backend_supports_batching, make_backend
-from envs.physics.base import GRAVITY_M_S2, GraspBackend, SimulationDiverged, lift_profile
-from envs.physics.bullet import (
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics import backend_supports_batching, make_backend
+from softgrasp.envs.physics.base import GRAVITY_M_S2, GraspBackend, SimulationDiverged, lift_profile
+from softgrasp.envs.physics.bullet.backend import (
     BulletBackend,
     BulletSettings,
     damping_ratio,
@@ -255,9 +255,9 @@ _TRIAL_SCRIPT = textwrap.dedent(
     """
     import sys
     import numpy as np
-    from envs.lattice import discretize
-    from envs.objects import ObjectSpec
-    from envs.physics.bullet import BulletBackend
+    from softgrasp.envs.model.lattice import discretize
+    from softgrasp.envs.model.objects import ObjectSpec
+    from softgrasp.envs.physics.bullet.backend import BulletBackend
 
     spec = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 1000.0, 0.1, 0.5)
     with BulletBackend(record=True) as b:

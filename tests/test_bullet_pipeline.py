@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from evaluate import parse_args
-from evaluation.config import TrainConfig, load_config, on_backend
+from softgrasp.experiments.config import TrainConfig, load_config, on_backend
+from softgrasp.experiments.evaluate import parse_args
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY_BULLET = """

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.physics.bullet import BulletBackend, BulletSettings
-from envs.physics.bullet_world import bounding_radius_m
-from envs.trial import grasp_trial
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics.bullet.backend import BulletBackend, BulletSettings
+from softgrasp.envs.physics.bullet.world import bounding_radius_m
+from softgrasp.envs.rig.trial import grasp_trial
 
 # A flat ellipsoid (thin along y) and a very soft cube: the two ways a grasp used to read
 # as a blow-up (toppling, and palms closing through a flattened object).

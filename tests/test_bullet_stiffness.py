@@ -7,19 +7,19 @@ import re
 import numpy as np
 import pytest
 
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.physics.bullet import BulletBackend, BulletSettings
-from envs.physics.bullet_stiffness import (
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.model.stiffness import assemble_stiffness
+from softgrasp.envs.physics.bullet.backend import BulletBackend, BulletSettings
+from softgrasp.envs.physics.bullet.quiet import BulletClient
+from softgrasp.envs.physics.bullet.quiet import pybullet as p
+from softgrasp.envs.physics.bullet.stiffness import (
     bending_pairs,
     bullet_static_stiffness_n_per_m,
     network_stiffness_matrix,
     tet_edges,
 )
-from envs.physics.quiet import BulletClient
-from envs.physics.quiet import pybullet as p
-from envs.physics.stiffness import assemble_stiffness
-from envs.rig import RigSetup
+from softgrasp.envs.rig.setup import RigSetup
 
 K = 1000.0
 # One cubic cell: 8 nodes, all on the x faces, so every node is held by the plates.

@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 
-from envs.catalogue import ObjectCatalogue
-from envs.objects import ObjectFamily
+from softgrasp.envs.model.catalogue import ObjectCatalogue
+from softgrasp.envs.model.families import load_family
 
 CATALOGUES = ("household_train", "household_unseen")
 
 
 @pytest.mark.parametrize("name", CATALOGUES)
 def test_household_catalogue_draws_seeded_objects_in_its_ranges(name):
-    cat = ObjectFamily.load(name)
+    cat = load_family(name)
     assert isinstance(cat, ObjectCatalogue) and len(cat.items) >= 5
     a = [cat.sample(np.random.default_rng(3)) for _ in range(1)]
     b = [cat.sample(np.random.default_rng(3)) for _ in range(1)]
@@ -26,13 +26,13 @@ def test_household_catalogue_draws_seeded_objects_in_its_ranges(name):
 
 
 def test_household_catalogues_share_no_item():
-    train, unseen = (set(ObjectFamily.load(n).item_names()) for n in CATALOGUES)
+    train, unseen = (set(load_family(n).item_names()) for n in CATALOGUES)
     assert not train & unseen
 
 
 def test_every_item_cites_a_named_source():
     for name in CATALOGUES:
-        cat = ObjectFamily.load(name)
+        cat = load_family(name)
         assert all(item.sources for item in cat.items)
         assert all(s in cat.sources for item in cat.items for s in item.sources)
 

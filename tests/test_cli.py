@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from envs.objects import OBJECTS_DIR
-from evaluation.results import METHOD_FIELDS, RESULTS_SCHEMA, schema_markdown
-from evaluation.scoring import METHODS, wilson_interval
+from softgrasp.envs.model.objects import OBJECTS_DIR
+from softgrasp.experiments.results import METHOD_FIELDS, RESULTS_SCHEMA, schema_markdown
+from softgrasp.experiments.scoring import METHODS, wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = """
@@ -87,7 +87,7 @@ def test_evaluate_writes_results_and_report(tiny_run, tmp_path):
 
 
 def test_the_readme_shows_the_results_schema():
-    assert schema_markdown() in (ROOT / "README.md").read_text()
+    assert schema_markdown() in (ROOT / "docs" / "results.md").read_text()
 
 
 def test_evaluate_on_a_mesh_never_seen_in_training(tiny_run, tmp_path):

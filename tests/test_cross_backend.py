@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.stats import spearmanr
 
-from envs.objects import ObjectSpec
-from envs.oracle import coulomb_force_n, min_grasp_force
-from envs.physics import make_backend
-from envs.probes import measure_deformability
-from envs.trial import TrialSettings
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics import make_backend
+from softgrasp.envs.rig.oracle import coulomb_force_n, min_grasp_force
+from softgrasp.envs.rig.probes import measure_deformability
+from softgrasp.envs.rig.trial import TrialSettings
 
 # A stiff, light cube: the rigid limit in which F* is the Coulomb force m (g + a_max) / (2 mu).
 STIFF = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 2000.0, 0.05, friction=0.5)

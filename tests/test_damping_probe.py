@@ -1,4 +1,4 @@
-"""The damping probe (envs/damping_probe.py): its fit, its refusal, and the particle rig."""
+"""The damping probe (envs/rig/damping_probe.py): its fit, its refusal, and the particle rig."""
 
 from __future__ import annotations
 
@@ -8,18 +8,17 @@ import math
 import numpy as np
 import pytest
 
-from envs.damping_probe import (
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.model.stiffness import static_stiffness_n_per_m
+from softgrasp.envs.rig.damping_fit import fit_damping, lowpass
+from softgrasp.envs.rig.damping_probe import (
     DampingProbeSettings,
     DampingResult,
     _schedule,
-    fit_damping,
-    lowpass,
     measure_damping,
     sensor_model,
 )
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.physics.stiffness import static_stiffness_n_per_m
 from tests.analytic_rig import AnalyticRig
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), mass_kg=0.1, spring_stiffness_n_per_m=500.0,
@@ -135,7 +134,7 @@ def test_settings_are_validated():
 
 # -- the particle backend ---------------------------------------------------------------
 def test_particle_cube_damping_within_ten_percent():
-    from envs.physics.particles import ParticleBackend
+    from softgrasp.envs.physics.particles.backend import ParticleBackend
 
     lat = discretize(CUBE)
     truth = static_stiffness_n_per_m(lat) * CUBE.spring_damping_n_s_per_m / (
@@ -153,7 +152,7 @@ def test_particle_cube_damping_within_ten_percent():
 
 
 def test_particle_undamped_cube_reads_near_zero_or_says_why():
-    from envs.physics.particles import ParticleBackend
+    from softgrasp.envs.physics.particles.backend import ParticleBackend
 
     spec = dataclasses.replace(CUBE, spring_damping_n_s_per_m=0.0)
     (r,) = measure_damping(ParticleBackend(), spec)

@@ -11,9 +11,9 @@ import pytest
 
 matplotlib.use("Agg")
 
-from envs.objects import ObjectSpec  # noqa: E402
-from envs.oracle_labels import OracleLabel  # noqa: E402
-from evaluation.train_figures import (  # noqa: E402
+from softgrasp.envs.labels.oracle_labels import OracleLabel  # noqa: E402
+from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
+from softgrasp.experiments.reports.train_figures import (  # noqa: E402
     DEPENDENCE_FILE,
     dependence_figure,
     plot_dependence,

@@ -1,4 +1,4 @@
-"""A trial's early exit (envs/trial.py, 'Early exit') decides nothing differently: with and
+"""A trial's early exit (envs/rig/trial.py, 'Early exit') decides nothing differently: with and
 without it, every field of every outcome but the wall time is the same, on both backends."""
 
 from __future__ import annotations
@@ -9,12 +9,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.oracle import coulomb_force_n, min_grasp_force
-from envs.physics.bullet import BulletBackend
-from envs.physics.particles import ParticleBackend
-from envs.trial import GraspOutcome, TrialSettings, grasp_trial
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics.bullet.backend import BulletBackend
+from softgrasp.envs.physics.particles.backend import ParticleBackend
+from softgrasp.envs.rig.oracle import coulomb_force_n, min_grasp_force
+from softgrasp.envs.rig.trial import GraspOutcome, TrialSettings, grasp_trial
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 500.0)
 SPHERE = ObjectSpec("sphere", (0.05, 0.05, 0.05), 0.08, 400.0, friction=0.5)

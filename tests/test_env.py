@@ -10,10 +10,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs
-from envs.objects import ObjectSpec
-from envs.squeeze_lift import SqueezeLiftEnv
-from envs.trial import OUTCOMES, TrialSettings
+import softgrasp.envs
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.rig.trial import OUTCOMES, TrialSettings
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
 # Small, quick objects: a few dozen lattice nodes each.
 OBJECTS = [
@@ -32,7 +32,7 @@ def quick_env(backend: str = "particles", **kw) -> SqueezeLiftEnv:
 
 
 def test_registered_id_makes_the_env():
-    env = gym.make(envs.ENV_ID, backend="particles", object_family=OBJECTS)
+    env = gym.make(softgrasp.envs.ENV_ID, backend="particles", object_family=OBJECTS)
     assert env.spec.max_episode_steps == 1
     assert env.unwrapped.backend == "particles"
     assert env.unwrapped.max_force_n == 10.0
@@ -110,7 +110,7 @@ def test_reward_terms_sum_to_the_reward(action):
 
 
 def test_v1_prices_the_force_relative_to_the_objects_coulomb_force():
-    env = gym.make(envs.ENV_ID_V1, backend="particles", object_family=OBJECTS,
+    env = gym.make(softgrasp.envs.ENV_ID_V1, backend="particles", object_family=OBJECTS,
                    probe_forces_n=(0.5, 1.0, 1.5), trial_settings=QUICK_TRIAL)
     raw = env.unwrapped
     assert (raw.force_reference, raw.force_cost) == ("coulomb", 1.0)
@@ -239,7 +239,7 @@ def test_rgb_array_shows_palms_and_object(backend):
 def test_async_vector_env_runs_20_episodes():
     # Gymnasium 1.x's default NEXT_STEP autoreset spends every other step resetting a
     # one-step episode: 20 steps of 2 envs end exactly 20 episodes, each with an outcome.
-    vec = gym.make_vec(envs.ENV_ID, num_envs=2, vectorization_mode="async",
+    vec = gym.make_vec(softgrasp.envs.ENV_ID, num_envs=2, vectorization_mode="async",
                        backend="particles", object_family=OBJECTS, trial_settings=QUICK_TRIAL)
     vec.reset(seed=0)
     episodes, outcomes = 0, []
@@ -254,8 +254,8 @@ def test_async_vector_env_runs_20_episodes():
 
 
 def test_make_vec_defaults_to_same_step_autoreset_and_grasps_every_step():
-    vec = gym.make_vec(envs.ENV_ID, num_envs=2, backend="particles", object_family=OBJECTS,
-                       trial_settings=QUICK_TRIAL)
+    vec = gym.make_vec(softgrasp.envs.ENV_ID, num_envs=2, backend="particles",
+                       object_family=OBJECTS, trial_settings=QUICK_TRIAL)
     assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
     vec.reset(seed=0)
     for _ in range(5):

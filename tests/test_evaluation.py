@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from agents.learning_table import LearningTable, TableSettings
-from envs.trial import GraspOutcome
-from evaluation.config import TrainConfig, apply_overrides, from_dict, load_config
-from evaluation.scoring import recursive_refinement, score, wilson_interval
+from softgrasp.agents.learning_table import LearningTable, TableSettings
+from softgrasp.envs.rig.trial import GraspOutcome
+from softgrasp.experiments.config import TrainConfig, apply_overrides, from_dict, load_config
+from softgrasp.experiments.scoring import recursive_refinement, score, wilson_interval
 from tests.test_learning_table import NAMES, synthetic_labels
 
 

@@ -1,5 +1,5 @@
 """The damping probe's gap schedule in one kernel call is the step-by-step loop, bit for bit
-(envs/physics/gap_schedule.py)."""
+(envs/physics/particles/gap_schedule.py)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from envs.damping_probe import DampingProbeSettings, measure_damping
-from envs.objects import ObjectFamily, ObjectSpec
-from envs.physics import ragged
-from envs.physics.particles import ParticleBackend
-from envs.probes import ProbeSettings
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics import ragged
+from softgrasp.envs.physics.particles.backend import ParticleBackend
+from softgrasp.envs.rig.damping_probe import DampingProbeSettings, measure_damping
+from softgrasp.envs.rig.probes import ProbeSettings
 
 DAMPED = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, 0.05, friction=0.5)
 UNDAMPED = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, friction=0.5)
@@ -51,7 +52,7 @@ def test_probe_reproduces_the_recorded_step_by_step_values(spec):
     (2, DampingProbeSettings(pool_copies=False)), (1, DampingProbeSettings(lift_height_m=0.0)),
 ])
 def test_fused_schedule_is_the_loop_bit_for_bit(batch, damping):
-    spec = ObjectFamily.load("unseen").sample(np.random.default_rng(3))
+    spec = load_family("unseen").sample(np.random.default_rng(3))
     runs = []
     for fused in (True, False):
         be = ParticleBackend(batch)

@@ -8,19 +8,19 @@ import math
 import numpy as np
 import pytest
 
-from envs.grip_schedule import (
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics import make_backend
+from softgrasp.envs.physics.base import GRAVITY_M_S2, CarryBackend
+from softgrasp.envs.physics.particles.backend import LATERAL_KICK_S
+from softgrasp.envs.rig.grip_schedule import (
     GripSchedule,
     draw_plan,
     lift_accel_m_s2,
     load_n,
     quasi_static_min_force_n,
 )
-from envs.grip_sensing import SlipSensor
-from envs.objects import ObjectSpec
-from envs.physics import make_backend
-from envs.physics.base import GRAVITY_M_S2, CarryBackend
-from envs.physics.particles import LATERAL_KICK_S
-from envs.trial import close_to_touch
+from softgrasp.envs.rig.grip_sensing import SlipSensor
+from softgrasp.envs.rig.trial import close_to_touch
 
 BOX = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, 0.1, friction=0.6)
 
@@ -149,8 +149,8 @@ def test_slip_sensor_reads_a_rigid_shift_relative_to_the_palms():
 
 
 def test_strain_gauge_is_the_trials_squeeze_strain():
-    from envs.grip_sensing import StrainGauge
-    from envs.trial import squeeze_strain
+    from softgrasp.envs.rig.grip_sensing import StrainGauge
+    from softgrasp.envs.rig.trial import squeeze_strain
 
     rng = np.random.default_rng(0)
     rest = rng.normal(size=(30, 3)) * [0.02, 0.03, 0.025]

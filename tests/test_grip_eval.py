@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from evaluation.grip_figures import (
+from softgrasp.experiments.grip.evaluate import summarize, targets
+from softgrasp.experiments.grip.figures import (
     BLOCK_END,
     BLOCK_START,
     DOCS,
@@ -20,7 +21,6 @@ from evaluation.grip_figures import (
     render,
     results_table,
 )
-from evaluation.grip_force_eval import summarize, targets
 
 
 def row(outcome: str, ratio: float, slip_m: float = 0.001, events: int = 1) -> dict:
@@ -96,7 +96,7 @@ def test_a_document_without_exactly_one_block_is_an_error():
 
 def test_published_blocks_match_the_results_file():
     """README's and docs/grip_force.md's blocks are what publish makes of the results file,
-    and the figures they link exist: python -m evaluation.grip_figures rewrites them."""
+    and the figures they link exist: python -m softgrasp.experiments.grip.figures rewrites them."""
     root = Path(__file__).resolve().parents[1]
     results = json.loads((root / RESULTS_PATH).read_text())
     for doc in DOCS:

@@ -10,12 +10,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs
-from envs.grip_force import DYNAMIC_NAMES, GripForceEnv
-from envs.grip_schedule import GripSchedule
-from envs.objects import ObjectSpec
-from envs.physics import SimulationDiverged
-from envs.trial import OUTCOMES
+import softgrasp.envs
+from softgrasp.envs.grip_force import DYNAMIC_NAMES, GripForceEnv
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics import SimulationDiverged
+from softgrasp.envs.rig.grip_schedule import GripSchedule
+from softgrasp.envs.rig.trial import OUTCOMES
 
 OBJECTS = [
     ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, 0.05, friction=0.6),
@@ -44,7 +44,7 @@ def run_episode(env: GripForceEnv, force_action: float, seed: int = 0):
 
 
 def test_registered_id_makes_the_env():
-    env = gym.make(envs.GRIP_ENV_ID, backend="particles", object_family=OBJECTS)
+    env = gym.make(softgrasp.envs.GRIP_ENV_ID, backend="particles", object_family=OBJECTS)
     assert env.unwrapped.schedule.control_hz == 50.0
     assert env.unwrapped.action_mode == "absolute"
     env.close()
@@ -178,7 +178,7 @@ def test_documented_reward_terms_and_version_history():
 
 
 def test_make_vec_with_two_envs_steps():
-    vec = gym.make_vec(envs.GRIP_ENV_ID, num_envs=2, backend="particles",
+    vec = gym.make_vec(softgrasp.envs.GRIP_ENV_ID, num_envs=2, backend="particles",
                        object_family=OBJECTS, schedule=SHORT)
     obs, _ = vec.reset(seed=0)
     assert obs.shape == (2, vec.single_observation_space.shape[0])

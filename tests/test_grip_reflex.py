@@ -1,4 +1,5 @@
-"""The slip reflex's force law (agents.grip_controllers.SlipReflex), against its formula."""
+"""The slip reflex's force law (softgrasp.agents.grip.controllers.SlipReflex), against its
+formula."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.grip_controllers import ReflexSettings, SlipReflex, _Names
+from softgrasp.agents.grip.controllers import ReflexSettings, SlipReflex, _Names
 
 NAMES = ("weight_n", "shear_0_n", "shear_1_n", "slip_speed_0_m_s", "slip_speed_1_m_s",
          "phase_squeeze", "phase_lift")
@@ -140,7 +141,7 @@ def test_bad_new_settings_are_refused_naming_the_field(field, value):
 
 
 def test_the_config_loader_names_a_bad_new_field():
-    from evaluation.grip_config import load_grip_config
+    from softgrasp.experiments.grip.config import load_grip_config
     for override in ("reflex.refractory_s=-1", "reflex.boost_in_squeeze=maybe"):
         with pytest.raises(ValueError, match=override.split("=")[0].split(".")[1]):
             load_grip_config("configs/grip_force.yaml", (override,))

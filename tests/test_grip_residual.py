@@ -1,4 +1,4 @@
-"""The SB3 policy's residual on the table or on the slip reflex (agents/grip_sb3.py)."""
+"""The SB3 policy's residual on the table or on the slip reflex (agents/grip/sb3.py)."""
 
 from __future__ import annotations
 
@@ -8,18 +8,18 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from agents.grip_controllers import (
+from softgrasp.agents.grip.controllers import (
     PolicyController,
     ReflexSettings,
     SlipReflex,
     TableForce,
     _action,
 )
-from agents.grip_sb3 import MAX_LOG_SCALE, GripSB3Settings, GripTransform, make_transform
-from envs.grip_force import GripForceEnv
-from envs.grip_schedule import GripSchedule
-from envs.objects import ObjectSpec
-from evaluation.grip_config import load_grip_config
+from softgrasp.agents.grip.sb3 import MAX_LOG_SCALE, GripSB3Settings, GripTransform, make_transform
+from softgrasp.envs.grip_force import GripForceEnv
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.rig.grip_schedule import GripSchedule
+from softgrasp.experiments.grip.config import load_grip_config
 
 OBJECT = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, 0.05, friction=0.6)
 SHORT = GripSchedule(squeeze_s=0.06, lift_s=0.14, carry_s=0.2, hold_s=0.1, vertical_move_s=0.06,

@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from envs.lattice import DEFAULT_MIN_LAYERS, SPRING_SETS, discretize
-from envs.objects import OBJECTS_DIR, ObjectSpec
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.lattice import DEFAULT_MIN_LAYERS, SPRING_SETS, discretize
+from softgrasp.envs.model.objects import OBJECTS_DIR, ObjectSpec
 
 
 def make(shape: str, size, mass_kg: float = 0.1, k: float = 500.0, **kw) -> ObjectSpec:
@@ -201,8 +202,8 @@ def _cube_idx(n: int, lo=(0, 0, 0)) -> np.ndarray:
 
 def _held(idx: np.ndarray) -> np.ndarray:
     """Per particle of the lattice points ``idx``, why it is dropped ("" when kept)."""
-    from envs.lattice import _springs
-    from envs.lattice_rigidity import REASONS, held_particles
+    from softgrasp.envs.model.lattice import _springs
+    from softgrasp.envs.model.lattice_rigidity import REASONS, held_particles
 
     springs = _springs(idx, SPRING_SETS)[0]
     held = held_particles(idx, springs, idx * 0.01)
@@ -218,7 +219,7 @@ def test_a_cube_loses_nothing():
 
 
 def test_a_particle_dangling_on_one_spring_is_dropped():
-    from envs.lattice import _springs
+    from softgrasp.envs.model.lattice import _springs
 
     idx = np.concatenate([_cube_idx(3), [[1, 1, 4]]])  # on (1, 1, 2) by one bending spring
     assert len(_springs(idx, SPRING_SETS)[0]) == len(_springs(_cube_idx(3), SPRING_SETS)[0]) + 1
@@ -227,7 +228,7 @@ def test_a_particle_dangling_on_one_spring_is_dropped():
 
 
 def test_a_chain_of_under_held_particles_goes_one_after_the_other():
-    from envs.lattice_rigidity import REASONS, held_particles
+    from softgrasp.envs.model.lattice_rigidity import REASONS, held_particles
 
     # A = particle 4 has springs to 0 and 1 of the tetrahedron {0, 1, 2, 3} and one to
     # B = particle 5, which hangs on A alone. A spans 3D only through B: once B is dropped,
@@ -241,8 +242,8 @@ def test_a_chain_of_under_held_particles_goes_one_after_the_other():
 
 
 def test_a_body_on_a_hinge_is_dropped():
-    from envs.lattice import _springs
-    from envs.lattice_rigidity import REASONS, held_particles, zero_energy_modes
+    from softgrasp.envs.model.lattice import _springs
+    from softgrasp.envs.model.lattice_rigidity import REASONS, held_particles, zero_energy_modes
 
     # A 2x2x2 cube and a tetrahedron {A, B, E, F} sharing its edge A-B: each particle's
     # springs span 3D, yet the tetrahedron turns about A-B.
@@ -266,8 +267,8 @@ def test_a_body_on_a_hinge_is_dropped():
 
 
 def test_coarse_ellipsoid_drops_its_fin_and_records_it():
-    from envs.lattice_rigidity import RIGID_BODY_MODES, zero_energy_modes
-    from envs.physics.stiffness import static_stiffness_n_per_m
+    from softgrasp.envs.model.lattice_rigidity import RIGID_BODY_MODES, zero_energy_modes
+    from softgrasp.envs.model.stiffness import static_stiffness_n_per_m
 
     spec = make("ellipsoid", (0.02, 0.06, 0.04))
     lat = discretize(spec, alpha_m=0.008)  # the y tips are one x layer thick: a fin
@@ -307,9 +308,8 @@ def test_density_alpha_is_refined_when_dropping_leaves_too_few():
 
 @pytest.mark.parametrize("family", ["train", "unseen"])
 def test_family_objects_lose_no_particle(family):
-    from envs.objects import ObjectFamily
 
     rng = np.random.default_rng(0)
-    fam = ObjectFamily.load(family)
+    fam = load_family(family)
     for _ in range(30):
         assert discretize(fam.sample(rng)).dropped_particles == 0

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from agents.learning_table import LearningTable, TableSettings
-from envs.objects import ObjectSpec
-from envs.oracle_labels import OracleLabel
+from softgrasp.agents.learning_table import LearningTable, TableSettings
+from softgrasp.envs.labels.oracle_labels import OracleLabel
+from softgrasp.envs.model.objects import ObjectSpec
 
 NAMES = ("weight_n", "deformability_n_per_m", "damping_n_s_per_m", "extent_x_m",
          "extent_y_m", "extent_z_m", "probe_force_0_n", "probe_compression_m")

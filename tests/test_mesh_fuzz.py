@@ -12,11 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from envs.lattice import DEFAULT_MIN_LAYERS, DEFAULT_MIN_PARTICLES, discretize
-from envs.lattice_rigidity import REASONS, RIGID_BODY_MODES, zero_energy_modes
-from envs.objects import ObjectSpec
-from envs.physics.stiffness import static_stiffness_n_per_m
-from envs.trial import OUTCOMES
+from softgrasp.envs.model.lattice import DEFAULT_MIN_LAYERS, DEFAULT_MIN_PARTICLES, discretize
+from softgrasp.envs.model.lattice_rigidity import REASONS, RIGID_BODY_MODES, zero_energy_modes
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.model.stiffness import static_stiffness_n_per_m
+from softgrasp.envs.rig.trial import OUTCOMES
 
 pytestmark = pytest.mark.slow
 
@@ -73,7 +73,7 @@ def mesh_spec(path: str, largest_m: float, mass_kg: float) -> ObjectSpec:
 @pytest.mark.parametrize("name", SHAPES)
 def test_mesh_becomes_a_rigid_lattice_that_probes_and_grasps(mesh_files, name, largest_m,
                                                              mass_kg):
-    from envs.squeeze_lift import SqueezeLiftEnv
+    from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
     spec = mesh_spec(mesh_files[name], largest_m, mass_kg)
     lat = discretize(spec)

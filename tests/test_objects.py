@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from envs.objects import OBJECTS_DIR, ObjectFamily, ObjectSpec, load_objects_file
+from softgrasp.envs.model.families import load_family, load_objects_file
+from softgrasp.envs.model.objects import OBJECTS_DIR, ObjectSpec
 
 GOOD = dict(shape="box", size_m=(0.04, 0.05, 0.06), mass_kg=0.1, spring_stiffness_n_per_m=500.0)
 
@@ -116,7 +117,7 @@ def test_dict_round_trip():
 
 
 def test_shipped_families_are_disjoint_and_sample_valid_specs():
-    train, unseen = ObjectFamily.load("train"), ObjectFamily.load("unseen")
+    train, unseen = load_family("train"), load_family("unseen")
     assert not set(train.shapes) & set(unseen.shapes)
     assert unseen.mass_kg.high > train.mass_kg.high or unseen.mass_kg.low < train.mass_kg.low
     assert unseen.spring_stiffness_n_per_m.high > train.spring_stiffness_n_per_m.high
@@ -130,7 +131,7 @@ def test_shipped_families_are_disjoint_and_sample_valid_specs():
 
 
 def test_family_sampling_is_seeded():
-    fam = ObjectFamily.load("train")
+    fam = load_family("train")
     a = [fam.sample(np.random.default_rng(7)) for _ in range(3)]
     b = [fam.sample(np.random.default_rng(7)) for _ in range(3)]
     assert a == b
@@ -140,23 +141,23 @@ def test_family_sampling_is_seeded():
 
 def test_family_errors_name_the_problem(tmp_path):
     with pytest.raises(ValueError, match="not found"):
-        ObjectFamily.load("no_such_family")
+        load_family("no_such_family")
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nshapes: [box]\nsize_m: {low: 0.1, high: 0.05}\n"
                    "mass_kg: 0.1\nspring_stiffness_n_per_m: 100\n")
     with pytest.raises(ValueError, match="size_m: low=0.1 exceeds high=0.05"):
-        ObjectFamily.load(bad)
+        load_family(bad)
     bad.write_text("name: x\nshapes: [box]\nsize_m: 0.05\nmass_kg: {low: 0, high: 1, scale: log}\n"
                    "spring_stiffness_n_per_m: 100\n")
     with pytest.raises(ValueError, match="mass_kg.low"):
-        ObjectFamily.load(bad)
+        load_family(bad)
     bad.write_text("name: x\nshapes: [box\n")
     with pytest.raises(ValueError, match="does not parse"):
-        ObjectFamily.load(bad)
+        load_family(bad)
     bad.write_text("name: x\nshapes: [blob]\nsize_m: 0.05\nmass_kg: 0.1\n"
                    "spring_stiffness_n_per_m: 100\n")
     with pytest.raises(ValueError, match="blob"):
-        ObjectFamily.load(bad)
+        load_family(bad)
 
 
 def test_objects_file(tmp_path):
@@ -180,8 +181,8 @@ def test_objects_file(tmp_path):
 def test_friction_families_vary_friction():
     rng = np.random.default_rng(0)
     for name in ("train_friction", "unseen_friction"):
-        fam = ObjectFamily.load(name)
+        fam = load_family(name)
         mus = [fam.sample(rng).friction for _ in range(50)]
         assert max(mus) - min(mus) > 0.4
-    assert not set(ObjectFamily.load("train_friction").shapes) & set(
-        ObjectFamily.load("unseen_friction").shapes)
+    assert not set(load_family("train_friction").shapes) & set(
+        load_family("unseen_friction").shapes)

@@ -10,16 +10,21 @@ import numpy as np
 import pytest
 
 from benchmarks.bench_oracle_window import QUICK_ORACLE, objects
-from envs import oracle_speculation
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.oracle import OracleSettings, coulomb_force_n, iterative_lifting, min_grasp_force
-from envs.oracle_labels import label_objects
-from envs.oracle_speculation import next_command, speculative_search
-from envs.physics import ragged
-from envs.physics.particles import ParticleBackend
-from envs.rig import RigSetup
-from envs.trial import TrialSettings
+from softgrasp.envs.labels.oracle_labels import label_objects
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics import ragged
+from softgrasp.envs.physics.particles.backend import ParticleBackend
+from softgrasp.envs.rig import oracle_speculation
+from softgrasp.envs.rig.oracle import (
+    OracleSettings,
+    coulomb_force_n,
+    iterative_lifting,
+    min_grasp_force,
+)
+from softgrasp.envs.rig.oracle_speculation import next_command, speculative_search
+from softgrasp.envs.rig.setup import RigSetup
+from softgrasp.envs.rig.trial import TrialSettings
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, 0.02, friction=0.5)
 SHORT = TrialSettings(squeeze_settle_s=0.05, lift_duration_s=0.1, hold_s=0.05, samples=2)

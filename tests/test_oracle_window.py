@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.bench_oracle_window import QUICK_ORACLE, judge, objects
-from envs.rig import RigSetup
+from softgrasp.envs.rig.setup import RigSetup
 
 CASES = objects(per_group=7)  # train, unseen, and the soft heavy end (k <= 300, m >= 0.15)
 

@@ -7,8 +7,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs
-from envs.squeeze_lift import SqueezeLiftEnv
+import softgrasp.envs
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 from tests.test_vector import KW, run, same
 
 
@@ -50,8 +50,9 @@ def test_the_spare_backend_ran_the_damping_probe(monkeypatch):
 
 def test_in_the_native_vector_env_the_probes_stay_serial_and_equal():
     kw = {**KW, "parallel_probes": True}
-    native = gym.make_vec(envs.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", **kw)
-    single = gym.vector.SyncVectorEnv([lambda: gym.make(envs.ENV_ID, **KW)] * 2,
+    native = gym.make_vec(softgrasp.envs.ENV_ID, num_envs=2,
+                          vectorization_mode="vector_entry_point", **kw)
+    single = gym.vector.SyncVectorEnv([lambda: gym.make(softgrasp.envs.ENV_ID, **KW)] * 2,
                                       autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     assert same(run(native, 2), run(single, 2))
 

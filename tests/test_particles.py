@@ -9,16 +9,16 @@ import re
 import numpy as np
 import pytest
 
-from envs.lattice import SPRING_SETS, Lattice, discretize
-from envs.objects import ObjectSpec
-from envs.oracle import OracleSettings, min_grasp_force
-from envs.physics import particle_kernel
-from envs.physics.base import GraspBackend, SimulationDiverged, lift_peak_accel_m_s2
-from envs.physics.particles import ParticleBackend, ParticleSettings
-from envs.physics.stiffness import plate_contact_sets, static_stiffness_n_per_m
-from envs.probes import measure_deformability
-from envs.render import render_side_view
-from envs.trial import TrialSettings
+from softgrasp.envs.model.lattice import SPRING_SETS, Lattice, discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.model.stiffness import plate_contact_sets, static_stiffness_n_per_m
+from softgrasp.envs.physics.base import GraspBackend, SimulationDiverged, lift_peak_accel_m_s2
+from softgrasp.envs.physics.particles import kernel as particle_kernel
+from softgrasp.envs.physics.particles.backend import ParticleBackend, ParticleSettings
+from softgrasp.envs.physics.render import render_side_view
+from softgrasp.envs.rig.oracle import OracleSettings, min_grasp_force
+from softgrasp.envs.rig.probes import measure_deformability
+from softgrasp.envs.rig.trial import TrialSettings
 
 K = 500.0
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, K, spring_damping_n_s_per_m=0.05,

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from envs.physics import BACKENDS, backend_class, backend_supports_batching, make_backend
-from envs.physics.base import (
+from softgrasp.envs.physics import BACKENDS, backend_class, backend_supports_batching, make_backend
+from softgrasp.envs.physics.base import (
     SHARED_SETTING_BOUNDS,
     STEP_ROUNDING,
     DivergenceLimits,
@@ -21,8 +21,8 @@ from envs.physics.base import (
     lift_velocity_at_phase,
     step_count,
 )
-from envs.physics.bullet_settings import BulletSettings
-from envs.physics.particle_settings import ParticleSettings
+from softgrasp.envs.physics.bullet.settings import BulletSettings
+from softgrasp.envs.physics.particles.settings import ParticleSettings
 
 
 # -- step count ----------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Restored prefixes are the simulated ones, bit for bit (envs/physics/prefix_memo.py)."""
+"""Restored prefixes are the simulated ones, bit for bit (envs/physics/particles/prefix_memo.py)."""
 
 from __future__ import annotations
 
@@ -6,14 +6,14 @@ import dataclasses
 
 import numpy as np
 
-from envs.damping_probe import measure_damping
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.oracle import min_grasp_force
-from envs.physics import ragged
-from envs.physics.particles import ParticleBackend
-from envs.probes import ProbeSettings, measure_deformability
-from envs.trial import grasp_trial
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics import ragged
+from softgrasp.envs.physics.particles.backend import ParticleBackend
+from softgrasp.envs.rig.damping_probe import measure_damping
+from softgrasp.envs.rig.oracle import min_grasp_force
+from softgrasp.envs.rig.probes import ProbeSettings, measure_deformability
+from softgrasp.envs.rig.trial import grasp_trial
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, friction=0.5)
 SOFT = ObjectSpec("box", (0.03, 0.04, 0.05), 0.04, 200.0, 0.02, friction=0.7)

@@ -7,22 +7,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.lattice import discretize
-from envs.objects import ObjectFamily, ObjectSpec
-from envs.physics.stiffness import (
+from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.model.stiffness import (
     plate_contact_sets,
     secant_stiffness_n_per_m,
     static_stiffness_n_per_m,
 )
-from envs.probes import ProbeSettings, check_fit, curvature, measure_deformability
-from envs.rig import RigSetup
+from softgrasp.envs.rig.probes import ProbeSettings, check_fit, curvature, measure_deformability
+from softgrasp.envs.rig.setup import RigSetup
 from tests.analytic_rig import AnalyticRig
 
 RIG = RigSetup("particles")
 
 
 def unseen_draws(n: int) -> list[ObjectSpec]:
-    family, rng = ObjectFamily.load("unseen"), np.random.default_rng(1)
+    family, rng = load_family("unseen"), np.random.default_rng(1)
     return [family.sample(rng) for _ in range(n)]
 
 
@@ -47,7 +48,7 @@ def test_the_objects_that_toppled_now_measure_within_five_percent(index, was):
 
 def test_a_heavy_box_is_lifted_so_ground_friction_does_not_stiffen_it():
     # Train draw 26: 0.297 kg box, k 1208; on the ground it read +52%.
-    family, rng = ObjectFamily.load("train"), np.random.default_rng(0)
+    family, rng = load_family("train"), np.random.default_rng(0)
     spec = [family.sample(rng) for _ in range(27)][26]
     err, res = d_error(spec)
     assert res.lifted and res.fit_ok

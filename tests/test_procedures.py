@@ -7,17 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from envs.objects import ObjectSpec
-from envs.oracle import OracleSettings, coulomb_force_n, min_grasp_force
-from envs.physics.base import GRAVITY_M_S2, lift_peak_accel_m_s2
-from envs.probes import (
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics.base import GRAVITY_M_S2, lift_peak_accel_m_s2
+from softgrasp.envs.rig.oracle import OracleSettings, coulomb_force_n, min_grasp_force
+from softgrasp.envs.rig.probes import (
     FrictionProbeSettings,
     ProbeSettings,
     fit_line,
     measure_deformability,
     measure_friction,
 )
-from envs.trial import TrialSettings, grasp_trial
+from softgrasp.envs.rig.trial import TrialSettings, grasp_trial
 from tests.analytic_rig import AnalyticRig
 
 SPEC = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, friction=0.5)
@@ -30,7 +30,7 @@ def coulomb_truth(spec: ObjectSpec, trial: TrialSettings = TRIAL) -> float:
 
 
 def test_peak_acceleration_of_the_lift_profile():
-    from envs.physics.base import lift_profile
+    from softgrasp.envs.physics.base import lift_profile
 
     t = np.linspace(0, 0.4, 40001)
     z = lift_profile(t, 0.05, 0.4)

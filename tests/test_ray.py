@@ -19,11 +19,11 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-import envs.oracle_labels as oracle_labels  # noqa: E402
-from envs.executors import ExecutorSettings  # noqa: E402
-from envs.files import strict_json  # noqa: E402
-from envs.objects import ObjectSpec  # noqa: E402
-from envs.parallel import map_jobs  # noqa: E402
+import softgrasp.envs.labels.oracle_labels as oracle_labels  # noqa: E402
+from softgrasp.envs.labels.executors import ExecutorSettings  # noqa: E402
+from softgrasp.envs.labels.parallel import map_jobs  # noqa: E402
+from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
+from softgrasp.envs.util.files import strict_json  # noqa: E402
 from tests.test_cli import ROOT, TINY  # noqa: E402
 
 pytestmark = pytest.mark.slow
@@ -95,7 +95,7 @@ def _label_noting_the_pid(marks: str, ctx, spec):
 
 def test_a_worker_killed_mid_run_costs_no_label(ray_address, local_pool_run, tmp_path,
                                                 monkeypatch):
-    from evaluation.config import load_config
+    from softgrasp.experiments.config import load_config
 
     cfg = load_config(local_pool_run / "runs/tiny/config.yaml")
     expected = json.loads((local_pool_run / "runs/tiny/labels.json").read_text())

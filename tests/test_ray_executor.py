@@ -11,13 +11,18 @@ import sys
 
 import pytest
 
-import envs.oracle_labels as oracle_labels
-from envs.executors import ExecutorSettings
-from envs.objects import ObjectSpec
-from envs.oracle import OracleSettings
-from envs.parallel import map_jobs
-from envs.trial import TrialSettings
-from evaluation.cli import UsageError, add_executor_flags, executor_kind, executor_settings
+import softgrasp.envs.labels.oracle_labels as oracle_labels
+from softgrasp.envs.labels.executors import ExecutorSettings
+from softgrasp.envs.labels.parallel import map_jobs
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.rig.oracle import OracleSettings
+from softgrasp.envs.rig.trial import TrialSettings
+from softgrasp.experiments.cli import (
+    UsageError,
+    add_executor_flags,
+    executor_kind,
+    executor_settings,
+)
 from tests.test_cli import ROOT
 from tests.test_cli_errors import fails
 
@@ -105,8 +110,8 @@ def test_labels_reach_the_cache_one_by_one_and_a_rerun_resumes(tmp_path, monkeyp
 
 def test_ray_is_imported_only_when_chosen():
     code = ("import sys, train, evaluate\n"
-            "from envs.parallel import map_jobs, start_executor\n"
-            "from envs.executors import LOCAL\n"
+            "from softgrasp.envs.labels.parallel import map_jobs, start_executor\n"
+            "from softgrasp.envs.labels.executors import LOCAL\n"
             "start_executor(LOCAL, 2)\n"
             "assert map_jobs(abs, [-1, 2], progress=False) == [1, 2]\n"
             "print('ray' in sys.modules)\n")
@@ -116,7 +121,7 @@ def test_ray_is_imported_only_when_chosen():
 
 
 def test_a_trial_pass_lost_for_good_counts_as_diverged_trials():
-    from evaluation.scoring import _lost_pass
+    from softgrasp.experiments.scoring import _lost_pass
 
     outcomes, shakes = _lost_pass((SPECS[0], (1.0, 2.5), "force"), RuntimeError("worker died"))
     assert [o.command for o in outcomes] == [1.0, 2.5]

@@ -1,5 +1,5 @@
-"""Frames of the rig (envs/render.py, envs/physics/bullet_camera.py) and trial videos
-(envs/video.py) on both backends."""
+"""Frames of the rig (envs/physics/render.py, envs/physics/bullet/camera.py) and trial videos
+(envs/rig/video.py) on both backends."""
 
 from __future__ import annotations
 
@@ -9,12 +9,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.oracle import coulomb_force_n
-from envs.physics.bullet import BulletBackend
-from envs.physics.particles import ParticleBackend
-from envs.render import (
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics.bullet.backend import BulletBackend
+from softgrasp.envs.physics.particles.backend import ParticleBackend
+from softgrasp.envs.physics.render import (
     DEFAULT_LIFT_HEADROOM_M,
     PIXEL_CLASSES,
     STRAIN_ANCHORS,
@@ -23,9 +22,10 @@ from envs.render import (
     pixel_classes,
     strain_colours,
 )
-from envs.squeeze_lift import SqueezeLiftEnv
-from envs.trial import TrialSettings, grasp_trial
-from envs.video import FrameRecorder, write_video
+from softgrasp.envs.rig.oracle import coulomb_force_n
+from softgrasp.envs.rig.trial import TrialSettings, grasp_trial
+from softgrasp.envs.rig.video import FrameRecorder, write_video
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 500.0)
 ALPHA_M = 0.02  # 27 nodes: quick on both backends
@@ -127,7 +127,7 @@ def test_a_recorded_trial_steps_as_an_unrecorded_one(name: str) -> None:
     if name == "bullet":  # Bullet steps one step at a time: bit for bit
         np.testing.assert_array_equal(pos_recorded, pos)
         assert got == want
-    else:  # the kernel's clock t0 + i dt rounds differently in pieces (envs/video.py)
+    else:  # the kernel's clock t0 + i dt rounds differently in pieces (envs/rig/video.py)
         np.testing.assert_allclose(pos_recorded, pos, rtol=0, atol=1e-12)
         assert got[0] == want[0]
         np.testing.assert_allclose(got[1:], want[1:], rtol=1e-9, atol=1e-12)

@@ -12,20 +12,20 @@ import pytest
 
 matplotlib.use("Agg")
 
-from envs.objects import ObjectSpec  # noqa: E402
-from envs.oracle_labels import OracleLabel  # noqa: E402
-from envs.trial import GraspOutcome  # noqa: E402
-from evaluation import figures  # noqa: E402
-from evaluation.report import (  # noqa: E402
+from softgrasp.envs.labels.oracle_labels import OracleLabel  # noqa: E402
+from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
+from softgrasp.envs.rig.trial import GraspOutcome  # noqa: E402
+from softgrasp.experiments.reports import figures  # noqa: E402
+from softgrasp.experiments.reports.report import (  # noqa: E402
     METHOD_GLOSSARY,
     METRIC_GLOSSARY,
     methods_table_markdown,
     print_summary,
     write_report,
 )
-from evaluation.results import object_counts, probe_error_summary  # noqa: E402
-from evaluation.scoring import METHODS, PREQUENTIAL, score  # noqa: E402
-from evaluation.train_figures import plot_learning_curves  # noqa: E402
+from softgrasp.experiments.reports.train_figures import plot_learning_curves  # noqa: E402
+from softgrasp.experiments.results import object_counts, probe_error_summary  # noqa: E402
+from softgrasp.experiments.scoring import METHODS, PREQUENTIAL, score  # noqa: E402
 
 N_SCORED = 8
 # Scored objects whose probe is not typical: (index, how), each for its own reason.
@@ -262,7 +262,10 @@ def test_learning_curves_have_one_labelled_axis_per_quantity(tmp_path):
             for n in (2, 5, 10)]
     path = plot_learning_curves(tmp_path, rows, csv)
     assert path == tmp_path / "learning_curve.png" and path.is_file()
-    from evaluation.train_figures import learning_curves_figure, read_sb3_progress
+    from softgrasp.experiments.reports.train_figures import (
+        learning_curves_figure,
+        read_sb3_progress,
+    )
 
     assert [r["timesteps"] for r in read_sb3_progress(csv)] == [100.0, 200.0]
     fig = learning_curves_figure(rows, read_sb3_progress(csv))
@@ -290,7 +293,7 @@ def test_a_log_axis_narrower_than_a_decade_gets_few_plain_ticks():
 
 
 def test_objects_without_a_true_d_are_named(fake):
-    from evaluation.report import probe_markdown
+    from softgrasp.experiments.reports.report import probe_markdown
 
     results = {**fake[0], "probe": {**fake[0]["probe"], "no_truth": [
         {"object": "abc", "shape": "mesh", "reason": "ValueError: open mesh"}]}}

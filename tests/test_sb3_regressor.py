@@ -14,9 +14,8 @@ import pytest
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents import sb3_warm_start
-from agents.sb3_envs import ActionMap, ResidualAction, TrainingInfo, log_features
-from agents.sb3_regressor import (
+from softgrasp.agents.sb3 import warm_start as sb3_warm_start
+from softgrasp.agents.sb3.regressor import (
     META_FILE,
     MODEL_FILE,
     PROGRESS_COLUMNS,
@@ -25,14 +24,15 @@ from agents.sb3_regressor import (
     SB3Regressor,
     SB3Settings,
 )
-from agents.sb3_warm_start import prefill_transitions, relative_loss
-from envs.objects import ObjectSpec
-from envs.oracle import OracleSettings, coulomb_force_n
-from envs.oracle_labels import OracleLabel, label_objects
-from envs.reward import RewardWeights, grasp_reward
-from envs.rig import SimulationDiverged
-from envs.squeeze_lift import SqueezeLiftEnv, action_to_command, command_to_action
-from envs.trial import GraspOutcome, TrialSettings
+from softgrasp.agents.sb3.training_envs import ActionMap, ResidualAction, TrainingInfo, log_features
+from softgrasp.agents.sb3.warm_start import prefill_transitions, relative_loss
+from softgrasp.envs.labels.oracle_labels import OracleLabel, label_objects
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.reward import RewardWeights, grasp_reward
+from softgrasp.envs.rig.oracle import OracleSettings, coulomb_force_n
+from softgrasp.envs.rig.setup import SimulationDiverged
+from softgrasp.envs.rig.trial import GraspOutcome, TrialSettings
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv, action_to_command, command_to_action
 
 # Heavy-ish, soft-ish small boxes: few lattice nodes and a large stable time step.
 SPECS = [

@@ -1,15 +1,15 @@
-"""The shake test (envs/shake.py) against the rigid Coulomb bounds of a stiff box."""
+"""The shake test (envs/rig/shake.py) against the rigid Coulomb bounds of a stiff box."""
 
 import math
 
 import numpy as np
 import pytest
 
-from envs.objects import ObjectSpec
-from envs.oracle import coulomb_force_n
-from envs.physics.base import GRAVITY_M_S2
-from envs.rig import RigSetup
-from envs.shake import ShakeSettings
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics.base import GRAVITY_M_S2
+from softgrasp.envs.rig.oracle import coulomb_force_n
+from softgrasp.envs.rig.setup import RigSetup
+from softgrasp.envs.rig.shake import ShakeSettings
 
 SPEC = ObjectSpec("box", (0.05, 0.05, 0.05), 0.15, 500.0, 0.05, friction=0.6)
 FACTORS = (0.5, 1.5, 3.0)  # of the rigid Coulomb force: a slip, then two margins

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.lattice import discretize
-from envs.objects import ObjectSpec
-from envs.physics import ragged
-from envs.physics.particles import ParticleBackend
-from envs.trial import TrialSettings, grasp_trial
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics import ragged
+from softgrasp.envs.physics.particles.backend import ParticleBackend
+from softgrasp.envs.rig.trial import TrialSettings, grasp_trial
 
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, 500.0, 0.02, friction=0.5)
 SHORT = TrialSettings(squeeze_settle_s=0.05, lift_duration_s=0.1, hold_s=0.05, samples=2)

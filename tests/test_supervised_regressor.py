@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from agents.supervised_regressor import SupervisedRegressor, SupervisedSettings
-from envs.objects import ObjectSpec
-from envs.oracle_labels import OracleLabel
+from softgrasp.agents.supervised_regressor import SupervisedRegressor, SupervisedSettings
+from softgrasp.envs.labels.oracle_labels import OracleLabel
+from softgrasp.envs.model.objects import ObjectSpec
 
 NAMES = ("weight_n", "deformability_n_per_m", "damping_n_s_per_m", "extent_x_m", "friction")
 SPEC = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 500.0)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from evaluation.config import load_config
+from softgrasp.experiments.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACKS = {"paper_force": "configs/default.yaml",

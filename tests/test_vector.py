@@ -6,10 +6,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs
-from envs.objects import ObjectSpec
-from envs.trial import TrialSettings
-from envs.vector import LockstepVectorEnv
+import softgrasp.envs
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.rig.trial import TrialSettings
+from softgrasp.envs.vector import LockstepVectorEnv
 
 OBJECTS = [
     ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, 0.05, friction=0.6),
@@ -46,13 +46,13 @@ def same(a, b) -> bool:
 
 
 def check_native_matches_single_envs(num_envs: int, steps: int) -> None:
-    native = gym.make_vec(envs.ENV_ID, num_envs=num_envs,
+    native = gym.make_vec(softgrasp.envs.ENV_ID, num_envs=num_envs,
                           vectorization_mode="vector_entry_point", **KW)
     assert isinstance(native, LockstepVectorEnv)
     assert native.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
     got = run(native, steps)
     single = gym.vector.SyncVectorEnv(
-        [lambda: gym.make(envs.ENV_ID, **KW)] * num_envs,
+        [lambda: gym.make(softgrasp.envs.ENV_ID, **KW)] * num_envs,
         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     want = run(single, steps)
     assert same(got, want)
@@ -78,8 +78,8 @@ def test_exact_comparison_sees_a_one_ulp_change():
 def test_sb3_lockstep_vec_env_matches_dummy_vec_env_bit_for_bit():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from envs.squeeze_lift import SqueezeLiftEnv
-    from envs.vector_sb3 import LockstepVecEnv
+    from softgrasp.agents.sb3.vec_env import LockstepVecEnv
+    from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
     def episode(cls) -> list:
         vec = cls([lambda: SqueezeLiftEnv(**KW)] * 2)

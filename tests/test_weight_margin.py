@@ -4,11 +4,11 @@ agent's training margin) against Coulomb's law, and its plumbing."""
 import numpy as np
 import pytest
 
-from agents.sb3_envs import training_env_kwargs
-from envs.objects import ObjectSpec
-from envs.oracle import coulomb_force_n, min_grasp_force
-from envs.rig import RigSetup
-from envs.trial import TrialSettings, grasp_trial
+from softgrasp.agents.sb3.training_envs import training_env_kwargs
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.rig.oracle import coulomb_force_n, min_grasp_force
+from softgrasp.envs.rig.setup import RigSetup
+from softgrasp.envs.rig.trial import TrialSettings, grasp_trial
 from tests.analytic_rig import AnalyticRig
 
 SPEC = ObjectSpec("box", (0.05, 0.05, 0.05), 0.15, 2000.0, 0.05, friction=0.6)

@@ -13,7 +13,7 @@
 #   crush >= 1.5 F* (D needed = 1.5 F* / (strain_limit x width), F* from the Coulomb force
 #   at its lowest friction): an ungraspable fruit tests nothing.
 # - friction: palm-object Coulomb coefficients 0.3-1.0 (savescu, tomlinson), varying per
-#   object and unknown to the robot, which measures it (envs/probes.py measure_friction).
+#   object and unknown to the robot, which measures it (envs/rig/probes.py measure_friction).
 name: household_train
 nominal_friction: 0.6      # what the robot is told; the Coulomb baseline assumes it
 sources:

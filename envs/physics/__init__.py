@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from envs.physics.base import GraspBackend, Sensors, SimulationDiverged
+from softgrasp.envs.physics.base import GraspBackend, Sensors, SimulationDiverged
 
 BACKENDS = ("bullet", "particles")
 
@@ -23,11 +23,11 @@ def backend_class(name: str) -> type:
     """The class of backend ``name``, imported on first use: PyBullet is not loaded for a
     particle-only run, numba is not compiled for a PyBullet-only one."""
     if name == "bullet":
-        from envs.physics.bullet import BulletBackend
+        from softgrasp.envs.physics.bullet.backend import BulletBackend
 
         return BulletBackend
     if name == "particles":
-        from envs.physics.particles import ParticleBackend
+        from softgrasp.envs.physics.particles.backend import ParticleBackend
 
         return ParticleBackend
     raise ValueError(f"backend={name!r} is unknown; allowed: {BACKENDS}")

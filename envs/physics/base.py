@@ -24,9 +24,9 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from envs.lattice import Lattice
-from envs.objects import ObjectSpec
-from envs.validation import Bounds, validate_fields
+from softgrasp.envs.model.lattice import Lattice
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.util.validation import Bounds, validate_fields
 
 GRAVITY_M_S2 = 9.81
 # Steps of a duration are ceil(duration / dt - STEP_ROUNDING): a duration of whole steps
@@ -163,7 +163,8 @@ class GraspBackend(Protocol):
 
     def render_rgb(self, width: int = 320, height: int = 240, view=None) -> np.ndarray:
         """A (height, width, 3) uint8 picture of copy 0: ground, palms and the object
-        coloured by strain, in ``view`` (an ``envs.render.SceneView``; default: around the
+        coloured by strain, in ``view`` (an ``softgrasp.envs.physics.render.SceneView``; default:
+        around the
         object's rest shape)."""
         ...
 

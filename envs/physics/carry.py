@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
-from envs.physics.base import GRAVITY_M_S2
-from envs.validation import Bounds, check_range
+from softgrasp.envs.physics.base import GRAVITY_M_S2
+from softgrasp.envs.util.validation import Bounds, check_range
 
 INERTIAL_LOAD_BOUNDS = {"lateral_accel_m_s2": Bounds(-100.0, 100.0),
                         "gravity_scale": Bounds(0.0, 10.0)}

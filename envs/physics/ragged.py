@@ -35,7 +35,7 @@ from typing import TypeVar
 import numba
 import numpy as np
 
-from envs.physics import particle_kernel as kernel
+from softgrasp.envs.physics.particles import kernel
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -58,7 +58,7 @@ def _pool() -> ThreadPoolExecutor:
 class Call:
     """A job that is another kernel than ``run_steps`` (one that releases the GIL and
     returns ``run_steps``'s four results): ``fn(*args)``, e.g. a gap schedule
-    (``envs.physics.gap_schedule``)."""
+    (``softgrasp.envs.physics.particles.gap_schedule``)."""
 
     fn: Callable
     args: tuple

@@ -1,0 +1,1 @@
+"""The Stable-Baselines3 regressor: settings, training envs, warm start, vec-env adapter."""

@@ -1,0 +1,1 @@
+"""Experiment configs and the object families, shipped as package data."""

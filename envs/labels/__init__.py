@@ -1,0 +1,1 @@
+"""Oracle labels for the learners: the label cache and the local and Ray executors."""

@@ -1,0 +1,2 @@
+"""The object model: ObjectSpec, families and catalogues, the lattice, its rigidity and static
+mechanics."""

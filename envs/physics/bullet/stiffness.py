@@ -1,0 +1,88 @@
+"""Ground-truth static stiffness D of the PyBullet soft body: its own spring network, solved.
+
+``BulletBackend`` loads the lattice's tetrahedra (``Lattice.to_vtk_tetra``) as a mass-spring
+soft body, so Bullet's network is not the lattice's Kelvin springs (``lattice.springs``,
+which ``softgrasp.envs.model.stiffness`` solves for the particle backend) but:
+
+* one link per **tetrahedron edge** (Bullet's VTK reader appends the six edges of every
+  tet, each once: the ``Links:`` count it prints is the number of unique tet edges),
+  stiffness ``springElasticStiffness`` = k;
+* with ``useBendingSprings`` on, one **bending link** per pair of nodes exactly two links
+  apart in that edge graph (``btSoftBody::generateBendingConstraints(2)``: pairs at graph
+  distance 2), stiffness ``springBendingStiffness`` = ``bending_fraction`` k.
+
+Every link is a linear spring k (|d| - l0) along its direction (``btDeformableMassSpringForce``),
+l0 its rest length, so its linearized stiffness is k n n^T, exactly as for the lattice's
+springs. D is then defined as in ``softgrasp.envs.model.stiffness`` (rigid plates normal to x that
+grip, without slip, the nodes they meet first, closing symmetrically; no ground, no gravity,
+no preload) and solved the same way: only the network differs. Bullet's nodes are the
+lattice's particles in the same order, so the contact sets are the same.
+
+Why D differs between the backends: a Kuhn split of a cubic cell has one body diagonal and
+six face diagonals per cell (every cell split the same way), the lattice's Kelvin set has
+all 12 face diagonals (and the body diagonals where asked); the bending links add long,
+soft struts. For the family objects Bullet's network is 0.53-0.78 times as stiff as the
+lattice's (``benchmarks/bench_bullet_d_truth.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from softgrasp.envs.model.lattice import Lattice
+from softgrasp.envs.model.stiffness import _assemble, _held, _unit_squeeze
+
+# The six node pairs of a tetrahedron's edges.
+_TET_EDGES = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+
+
+def tet_edges(lattice: Lattice) -> np.ndarray:
+    """(E, 2) unique tetrahedron edges (i < j), sorted: Bullet's elastic links."""
+    tet = lattice.tetrahedra()
+    pairs = np.concatenate([tet[:, [a, b]] for a, b in _TET_EDGES])
+    return np.unique(np.sort(pairs, axis=1), axis=0)
+
+
+def bending_pairs(num_nodes: int, edges: np.ndarray) -> np.ndarray:
+    """(B, 2) node pairs (i < j) exactly two links apart in the graph of ``edges``:
+    reachable through one common neighbour, not linked directly."""
+    n = num_nodes
+    adj = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    adj = ((adj + adj.T) > 0).astype(np.int64).tocsr()
+    two = (adj @ adj).tocoo()
+    keep = (two.row < two.col) & (np.asarray(adj[two.row, two.col]).ravel() == 0)
+    pairs = np.stack([two.row[keep], two.col[keep]], axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def bullet_springs(lattice: Lattice, bending_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bullet's links for ``lattice``: (S, 2) node pairs and (S,) stiffnesses, N/m (the tet
+    edges at k, then, if ``bending_fraction`` > 0, the bending links at that fraction of k)."""
+    k = lattice.spring_stiffness_n_per_m
+    edges = tet_edges(lattice)
+    stiff = np.full(len(edges), k)
+    if bending_fraction <= 0.0:
+        return edges, stiff
+    bend = bending_pairs(lattice.num_particles, edges)
+    return (np.concatenate([edges, bend]),
+            np.concatenate([stiff, np.full(len(bend), bending_fraction * k)]))
+
+
+def network_stiffness_matrix(points_m: np.ndarray, pairs: np.ndarray,
+                             stiffness_n_per_m: np.ndarray) -> sp.csr_matrix:
+    """(3N, 3N) linearized stiffness of linear springs ``pairs`` at rest positions ``points_m``."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = points_m[j] - points_m[i]
+    n = d / np.linalg.norm(d, axis=1, keepdims=True)
+    blocks = stiffness_n_per_m[:, None, None] * n[:, :, None] * n[:, None, :]
+    return _assemble(i, j, blocks, len(points_m))
+
+
+def bullet_static_stiffness_n_per_m(lattice: Lattice, bending_fraction: float) -> float:
+    """D (N/m) of Bullet's network for ``lattice`` between rigid gripping x plates (the
+    module docstring); ``bending_fraction`` as ``BulletSettings.bending_fraction``."""
+    pairs, stiff = bullet_springs(lattice, bending_fraction)
+    k = network_stiffness_matrix(lattice.points, pairs, stiff)
+    minus = _held(lattice)[0]
+    return float((k @ _unit_squeeze(lattice, k))[3 * minus].sum())

@@ -1,0 +1,90 @@
+"""The particle kernel's arrays for one lattice and batch, at rest on the ground.
+
+``ParticleBackend.reset`` builds them here: the particles at the static sag (or the rest
+shape), the springs, the contact constants, the ground anchors the sag solve tied, the
+palms, the lift, the force filters and the divergence limits, as the named tuples of
+``particle_kernel``. What it builds is described with the model in ``particles.py``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from softgrasp.envs.model.lattice import Lattice
+from softgrasp.envs.model.stiffness import bottom_contact_set
+from softgrasp.envs.physics.base import filter_coefficient
+from softgrasp.envs.physics.particles import kernel
+from softgrasp.envs.physics.particles.settings import Derived, ParticleSettings
+
+
+class KernelArrays(NamedTuple):
+    groups: tuple
+    """(state, springs, env, anchors, palms, lift, sensing, limits): ``run_steps``'s
+    arguments but the clock; the palms' x and target are to be set (``open_palms``)."""
+    extent_m: float
+    """The largest extent of the rest shape (the bounding-box limit's unit)."""
+    open_gap_m: float
+    """The palms' open gap: the width plus ``open_clearance_fraction`` on each side."""
+
+
+def allocate(lattice: Lattice, d: Derived, s: ParticleSettings, b: int, dt_s: float,
+             gravity_m_s2: float) -> KernelArrays:
+    """B copies of ``lattice`` at rest, with the derived constants ``d``."""
+    n = lattice.num_particles
+    rest_pos = lattice.points if d.sag is None else lattice.points + d.sag
+    state = kernel.ParticleState(
+        pos=np.ascontiguousarray(np.broadcast_to(rest_pos.T[:, :, None], (3, n, b))),
+        vel=np.zeros((3, n, b)),
+        frc=np.zeros((3, n, b)),
+    )
+    springs = kernel.Springs(
+        si=np.ascontiguousarray(lattice.springs[:, 0], dtype=np.int32),
+        sj=np.ascontiguousarray(lattice.springs[:, 1], dtype=np.int32),
+        rest=np.ascontiguousarray(lattice.rest_lengths, dtype=np.float64),
+        k=float(lattice.spring_stiffness_n_per_m),
+        mu=float(lattice.spring_damping_n_s_per_m),
+        tmp=np.zeros((3, b)),
+    )
+    mu_ground = lattice.spec.friction if s.ground_friction is None else s.ground_friction
+    env = kernel.Environment(
+        mass=float(lattice.particle_mass_kg), gravity=gravity_m_s2, kc=d.kc, cn=d.cn,
+        kt=d.kt, ct=d.ct, mu_palm=float(lattice.spec.friction), mu_ground=float(mu_ground),
+    )
+    # The static sag was solved with the bottom layer tied to anchors at rest: lay them.
+    anchors = kernel.Anchors(
+        g_anchor=np.ascontiguousarray(
+            np.broadcast_to(lattice.points[:, :2].T[:, :, None], (2, n, b))
+        ),
+        g_on=np.zeros((n, b), dtype=np.uint8),
+        p_anchor=np.zeros((2, 2, n, b)),
+        p_on=np.zeros((2, n, b), dtype=np.uint8),
+    )
+    if d.sag is not None:
+        anchors.g_on[bottom_contact_set(lattice)] = 1
+    width = float(np.ptp(lattice.points[:, 0]))
+    extent = float(np.ptp(lattice.points, axis=0).max())
+    m_obj = lattice.particle_mass_kg * n
+    palm_mass = s.palm_mass_ratio * m_obj
+    k_est = 2.0 * lattice.spring_stiffness_n_per_m * max(d.n_face, 1)
+    palms = kernel.Palms(
+        palm_x=np.empty((2, b)), palm_v=np.zeros((2, b)), mode=np.zeros(b, dtype=np.int8),
+        target_x=np.empty((2, b)), palm_speed=np.zeros(b), f_from=np.zeros(b),
+        f_to=np.zeros(b), f_t0=0.0, f_ramp=0.0, palm_mass=palm_mass,
+        palm_c=2.0 * s.palm_damping_ratio * math.sqrt(palm_mass * k_est),
+    )
+    lift = kernel.Lift(lift_z0=np.zeros(b), lift_dz=np.zeros(b), lift_t0=0.0,
+                       lift_dur=0.0, lift_z=np.zeros(b), lift_v=np.zeros(b))
+    # Start the ground reading at the weight: the sag solve already carries it.
+    weight = lattice.spec.mass_kg * gravity_m_s2 if d.sag is not None else 0.0
+    sensing = kernel.Sensing(
+        palm_f_raw=np.zeros((2, b)), palm_f_filt=np.zeros((2, b)),
+        ground_f_raw=np.zeros(b), ground_f_filt=np.full(b, weight),
+        filt_alpha=filter_coefficient(dt_s, s.force_filter_tau_s),
+    )
+    limits = kernel.Limits(vmax=s.divergence.max_node_speed_m_s,
+                           bbox_limit=s.divergence.max_bbox_growth * extent, palm_limit=0.0)
+    return KernelArrays((state, springs, env, anchors, palms, lift, sensing, limits), extent,
+                        width * (1.0 + 2.0 * s.open_clearance_fraction))

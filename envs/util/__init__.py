@@ -1,0 +1,1 @@
+"""Utilities every room may use: atomic files, range checks, the BLAS thread pin."""

@@ -1,1 +1,0 @@
-"""Scoring, reports and experiment settings: everything around the learners, none of them."""

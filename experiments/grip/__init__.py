@@ -1,0 +1,1 @@
+"""The GripForce experiment: its settings, trainer-evaluator and figures."""

@@ -1,0 +1,155 @@
+"""Published results tables, generated from results files: never typed by hand.
+
+    python -m softgrasp.experiments.reports.publish [docs/results/quick.json ...]  # rewrite
+    python -m softgrasp.experiments.reports.publish --check                    # exit 1 if stale
+
+Each results file (a copy of an evaluate.py ``results.json``) fills the block of
+docs/results.md between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->``, NAME being
+the file's stem. The block states the commands and the commit that made the numbers (from
+the file's ``provenance``), the counts of objects, the methods table and the probe's error
+tail. The README's ``results:headline`` block is one row per track, from the same files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+from softgrasp.envs.util.files import atomic_write_text
+from softgrasp.experiments.reports.report import methods_table_markdown
+
+ROOT = Path(__file__).resolve().parents[2]
+README = ROOT / "README.md"
+RESULTS_MD = ROOT / "docs" / "results.md"
+RESULTS_DIR = ROOT / "docs" / "results"
+TRACKS = {"quick": "quick demo", "default": "paper-force", "paper_displacement":
+          "paper-displacement", "household": "household", "bullet": "PyBullet (small)"}
+"""Results file stem -> the track's name in the README's headline table, in this order."""
+LEARNERS = ("table_interpolated", "sb3", "supervised")
+"""The headline's learner columns; every other method but the table's variants is a
+baseline, of which the headline shows the one with the highest success."""
+HEADLINE = "headline"
+
+
+def _pct(v: float | None) -> str:
+    return "–" if v is None else f"{100 * v:.1f}%"
+
+
+def block(name: str, results: dict[str, Any]) -> str:
+    """The README block of one results file."""
+    prov = results.get("provenance") or {}
+    c, p = results["counts"], results["probe"]
+    commands = prov.get("commands") or [prov.get("command", "(not recorded)")]
+    lines = [f"<!-- results:{name} -->",
+             f"Made at commit `{prov.get('commit', 'unknown')}`"
+             + (" (with uncommitted changes)" if prov.get("dirty") else "") + " by:", "",
+             "```bash", *commands, "```", "",
+             f"Test objects from `{results['objects']}` ({results['backend']} backend):"
+             f" {c['requested']} requested, {c['scored']} scored, {c['infeasible']} infeasible,"
+             f" {c['probe_failed']} probe failures.", ""]
+    lines += [f"- not scored: {e['shape']} `{e['object']}`: {e['reason']}"
+              for e in c["excluded"]]
+    if c["excluded"]:
+        lines.append("")
+    lines += [methods_table_markdown(results, timing=False), "",
+              f"Probe |D error| over {p['n']} objects: median {_pct(p['median_abs_d_error'])},"
+              f" p90 {_pct(p['p90_abs_d_error'])}, max {_pct(p['max_abs_d_error'])};"
+              f" {_pct(p['share_abs_d_error_above_10pct'])} of objects above 10%,"
+              f" {_pct(p['share_abs_d_error_above_50pct'])} above 50%."
+              f" table_recursive is scored {results['table_recursive_scoring']}."]
+    mu = p.get("friction")
+    if mu:
+        lines.append(f"Friction probe |μ̂/μ − 1| over {mu['n']} objects: median"
+                     f" {_pct(mu['median_abs_error'])}, p90 {_pct(mu['p90_abs_error'])}, max"
+                     f" {_pct(mu['max_abs_error'])}; {_pct(mu['share_abs_error_above_10pct'])}"
+                     " above 10%.")
+    skipped = results.get("methods_skipped") or {}
+    lines += [f"Not run: {m} ({why})." for m, why in skipped.items()]
+    lines.append(f"<!-- /results:{name} -->")
+    return "\n".join(lines)
+
+
+def _cell(m: dict[str, Any] | None) -> str:
+    if m is None:
+        return "–"
+    return f"{_pct(m['success_rate'])} / {_pct(m.get('median_excess_force'))}"
+
+
+def headline(files: list[Path]) -> str:
+    """The README's block: per track, success / median excess of the learners and of the
+    strongest baseline (by success, then by the smaller excess)."""
+    rows = ["| track | learning table | SB3 | supervised | strongest baseline |",
+            "|---|---|---|---|---|"]
+    by_name = {p.stem: p for p in files}
+    for stem, track in TRACKS.items():
+        if stem not in by_name:
+            continue
+        methods = json.loads(by_name[stem].read_text())["methods"]
+        baselines = {k: v for k, v in methods.items()
+                     if k not in LEARNERS and not k.startswith(("table_", "sb3"))}
+        best = max(baselines, key=lambda k: (baselines[k]["success_rate"],
+                                             -(baselines[k].get("median_excess_force") or 0)))
+        rows.append(f"| [{track}](docs/results.md) | "
+                    + " | ".join(_cell(methods.get(k)) for k in LEARNERS)
+                    + f" | {best}: {_cell(baselines[best])} |")
+    return "\n".join([f"<!-- results:{HEADLINE} -->",
+                      "Success / median excess over F* on unseen objects:", "", *rows,
+                      f"<!-- /results:{HEADLINE} -->"])
+
+
+def _replace(text: str, name: str, new: str, where: str) -> str:
+    pattern = re.compile(rf"<!-- results:{re.escape(name)} -->.*?<!-- /results:"
+                         rf"{re.escape(name)} -->", re.S)
+    if not pattern.search(text):
+        raise ValueError(f"{where} has no block <!-- results:{name} --> ...")
+    return pattern.sub(lambda _m: new, text)
+
+
+def render(results_md: str, files: list[Path]) -> str:
+    """``results_md`` with the block of every file replaced (each block must already
+    exist)."""
+    for path in files:
+        results_md = _replace(results_md, path.stem, block(path.stem,
+                                                            json.loads(path.read_text())),
+                              f"docs/results.md (for {path})")
+    return results_md
+
+
+def render_readme(readme: str, files: list[Path]) -> str:
+    """``readme`` with its headline block made from ``files``."""
+    return _replace(readme, HEADLINE, headline(files), "README.md")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("files", nargs="*", type=Path, help="results files (default: docs/results)")
+    ap.add_argument("--check", action="store_true", help="only check that README is current")
+    args = ap.parse_args(argv)
+    files = args.files or sorted(RESULTS_DIR.glob("*.json"))
+    every = sorted(RESULTS_DIR.glob("*.json"))
+    targets = [(RESULTS_MD, lambda text: render(text, files)),
+               (README, lambda text: render_readme(text, every))]
+    stale = []
+    for path, make in targets:
+        current = path.read_text()
+        updated = make(current)
+        if updated != current:
+            stale.append(path)
+            if not args.check:
+                atomic_write_text(path, updated)
+    if args.check:
+        for path in stale:
+            print(f"{path.relative_to(ROOT)}: results blocks are stale: run"
+                  " python -m softgrasp.experiments.reports.publish")
+        return 1 if stale else 0
+    print(f"{len(files)} results block(s) from {[str(f) for f in files]}; rewritten:"
+          f" {[str(p.relative_to(ROOT)) for p in stale] or 'none (all current)'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
