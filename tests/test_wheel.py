@@ -5,6 +5,7 @@ adds no generic top-level name to site-packages."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import venv
@@ -26,6 +27,16 @@ print("ids", ids, "outcome", info["outcome"], "version", softgrasp.__version__)
 """
 
 
+# What a checkout holds besides its source (at its top: experiments/reports is source).
+_CLUTTER = {".venv", ".git", "runs", "reports", "results", "build", "dist"}
+
+
+def _checkout_clutter(folder: str, names: list[str]) -> set[str]:
+    top = Path(folder) == ROOT
+    return {n for n in names if (top and n in _CLUTTER) or n == "__pycache__"
+            or n.endswith(".egg-info")}
+
+
 def _run(*cmd: str | Path, cwd: Path | None = None) -> str:
     proc = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True,
                           timeout=1200)
@@ -35,7 +46,10 @@ def _run(*cmd: str | Path, cwd: Path | None = None) -> str:
 
 @pytest.mark.slow
 def test_the_wheel_works_from_a_foreign_folder(tmp_path):
-    _run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", tmp_path / "dist", ROOT)
+    # A copy of the source: setuptools builds in the source folder (build/), not in ROOT.
+    src = tmp_path / "src"
+    shutil.copytree(ROOT, src, ignore=_checkout_clutter)
+    _run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", tmp_path / "dist", src)
     (wheel,) = (tmp_path / "dist").glob("softgrasp-*.whl")
     venv.create(tmp_path / "v", with_pip=True)
     py = tmp_path / "v" / "bin" / "python"
