@@ -23,6 +23,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 TORCH = "torch==2.13.0"
+HEARTBEAT_S = 10.0
+"""Seconds between the lines that say an install step still runs: one a line, so that a
+piped CI log reads the same as a terminal."""
 # Extras installed besides dev, comma-separated (e.g. "ray").
 EXTRAS = ",".join(["dev", *filter(None, os.environ.get("SOFTGRASP_EXTRAS", "").split(","))])
 
@@ -31,12 +34,26 @@ def _venv_python() -> Path:
     return VENV / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
 
 
-def _step(what: str, *cmd: str | os.PathLike[str]) -> None:
-    """Run one install step, saying what it does and how long it took."""
-    print(f"{what} ...", end=" ", flush=True)
+def _step(what: str, *cmd: str | os.PathLike[str], heartbeat_s: float = HEARTBEAT_S) -> None:
+    """Run one install step, saying what it does, that it still runs every ``heartbeat_s``
+    (pip is quiet for minutes while it downloads and builds), and how long it took."""
+    print(f"{what} ...", flush=True)
     t0 = time.perf_counter()
-    subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
-    print(f"done in {time.perf_counter() - t0:.0f} s", flush=True)
+    proc = subprocess.Popen([str(c) for c in cmd], cwd=ROOT)
+    code = None
+    try:
+        while code is None:
+            try:
+                code = proc.wait(timeout=heartbeat_s)
+            except subprocess.TimeoutExpired:
+                print(f"  ... still running, {time.perf_counter() - t0:.0f} s", flush=True)
+    except BaseException:  # Ctrl-C included: no pip left running behind us
+        proc.kill()
+        proc.wait()
+        raise
+    if code != 0:
+        raise subprocess.CalledProcessError(code, proc.args)
+    print(f"  done in {time.perf_counter() - t0:.0f} s", flush=True)
 
 
 def ensure_venv() -> Path:

@@ -22,11 +22,11 @@ import time
 
 import numpy as np
 
+from softgrasp.envs.actions import command_to_action
 from softgrasp.envs.grip_force import GripForceEnv
 from softgrasp.envs.model.lattice import discretize
 from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.physics.base import GRAVITY_M_S2
-from softgrasp.envs.squeeze_lift import command_to_action
 
 HOLD_FACTOR = 3.0
 MAX_FORCE_N = 50.0

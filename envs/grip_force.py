@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from softgrasp.envs.actions import action_to_command
 from softgrasp.envs.model.objects import ObjectFamily, ObjectSpec
 from softgrasp.envs.physics import SimulationDiverged
 from softgrasp.envs.physics.base import CarryBackend, Sensors
@@ -26,7 +27,7 @@ from softgrasp.envs.rig.grip_sensing import (
 from softgrasp.envs.rig.probes import ProbeSettings
 from softgrasp.envs.rig.setup import DEFAULT_BACKEND
 from softgrasp.envs.rig.trial import TrialSettings, close_to_touch
-from softgrasp.envs.squeeze_lift import SqueezeLiftEnv, action_to_command
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 from softgrasp.envs.util.validation import Bounds, check_choice, check_range
 
 ACTION_MODES = ("absolute", "delta")
@@ -149,7 +150,7 @@ class GripForceEnv(gym.Env):
     | ``reward_drop`` | reward term, see Rewards |
     | ``reward_crush`` | reward term, see Rewards |
     | ``outcome`` | None until the episode ends; then v0's: "success", "slipped", "dropped", "crushed" or "diverged" |
-    | ``metrics`` | None until the episode ends; then ``grip_over_min`` (time-averaged grip over the time-averaged quasi-static minimum, lift to end), ``mean_grip_force_n``, ``mean_min_force_n``, ``peak_strain`` (held), ``total_slip_m``, ``slip_events``, ``steps``, the drawn ``disturbances`` and ``object`` (the true spec) |
+    | ``metrics`` | a dict on every step: ``final`` is False and the values 0 until the episode ends (the episode's ``disturbances`` and ``object`` from the start); at the end ``final`` is True, with ``grip_over_min`` (time-averaged grip over the time-averaged quasi-static minimum, lift to end), ``mean_grip_force_n``, ``mean_min_force_n``, ``peak_strain`` (held), ``total_slip_m``, ``slip_events``, ``steps``, the drawn ``disturbances`` and ``object`` (the true spec) |
 
     ``reset`` returns SqueezeLift-v0's reset info (``object``, ``probe``) with the episode's
     ``disturbances``.
@@ -173,14 +174,20 @@ class GripForceEnv(gym.Env):
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate (as v0) |
     | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
     | ``trial_settings`` | TrialSettings or None | None | lift height h, ``slip_tolerance_m``, ``drop_fraction``, approach rate |
+    | ``render_mode`` | str or None | None | "rgb_array" (one frame per step, ``metadata["render_fps"]`` = ``control_hz``) or "human" (PyBullet GUI, bullet only) |
 
     Each is readable afterwards as an attribute of the same name.
 
     ## Version History
     * v0: initial version.
+    * v0, fixed in softgrasp 0.2 (observation, reward, outcomes and the values at the end
+      unchanged): ``info["metrics"]`` is a dict on every step (``final`` False until the
+      end; it was None, which crashed Gymnasium's vector envs), ``render_mode`` "rgb_array" and "human",
+      and the registration carries ``max_episode_steps`` (100: the default schedule's
+      steps; pass ``max_episode_steps`` to ``gym.make`` with a longer schedule).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
     def __init__(
         self,
@@ -200,6 +207,7 @@ class GripForceEnv(gym.Env):
         observe_friction: bool = False,
         backend_kwargs: dict[str, Any] | None = None,
         trial_settings: TrialSettings | None = None,
+        render_mode: str | None = None,
     ) -> None:
         self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         check_choice("action_mode", action_mode, ACTION_MODES)
@@ -230,7 +238,10 @@ class GripForceEnv(gym.Env):
             backend=backend, object_family=object_family, max_force_n=max_force_n,
             probe_forces_n=self.probe_forces_n, sensor_noise=self.sensor_noise,
             observe_friction=self.observe_friction, backend_kwargs=self.backend_kwargs,
-            trial_settings=self.trial_settings)
+            trial_settings=self.trial_settings, render_mode=render_mode)
+        self.render_mode = render_mode
+        if self.schedule.control_hz != self.metadata["render_fps"]:  # one frame per step
+            self.metadata = {**self.metadata, "render_fps": self.schedule.control_hz}
         self.rig_setup = self._probe_env.rig_setup
         probe_space = self._probe_env.observation_space
         self.observation_names: tuple[str, ...] = (*self._probe_env.observation_names,
@@ -320,11 +331,16 @@ class GripForceEnv(gym.Env):
             "load_n": float(self._load[k]) if lifted else 0.0, "min_force_n": min_force,
             "strain": strain, "trail_m": trail, "slip_event": bool(event), "error": error,
             **terms, "outcome": outcome,
-            "metrics": self._metrics() if outcome is not None else None,
+            "metrics": self._metrics() if outcome is not None else self._metrics_not_yet(),
         }
         self._ready = not (terminated or truncated)
         obs = self._observe(shear, speeds)
         return obs, float(sum(terms.values())), terminated, truncated, info
+
+    def render(self):
+        """The rig now (``rgb_array``: an (H, W, 3) uint8 frame as SqueezeLift's, around the
+        object's rest shape with the lift's headroom; ``human``: PyBullet's GUI shows it)."""
+        return self._probe_env.render()
 
     def close(self) -> None:
         self._probe_env.close()
@@ -382,11 +398,20 @@ class GripForceEnv(gym.Env):
             return "slipped"
         return "success"
 
+    def _metrics_not_yet(self) -> dict[str, Any]:
+        """``metrics`` before the episode ends: the same keys and types as at the end, with
+        ``final`` False and 0 where a value needs the whole episode (Gymnasium's vector envs
+        stack info per key and type; NaN would make equal infos compare unequal)."""
+        return {"final": False, "grip_over_min": 0.0, "mean_grip_force_n": 0.0,
+                "mean_min_force_n": 0.0, "peak_strain": 0.0, "total_slip_m": 0.0,
+                "slip_events": 0, "steps": 0, "disturbances": self._plan.to_dict(),
+                "object": self._spec.to_dict()}
+
     def _metrics(self) -> dict[str, Any]:
         h = self._history
         grip = float(np.mean(h["grip"])) if h["grip"] else math.nan
         least = float(np.mean(h["min"])) if h["min"] else math.nan
-        return {"grip_over_min": grip / least if h["min"] else math.nan,
+        return {"final": True, "grip_over_min": grip / least if h["min"] else math.nan,
                 "mean_grip_force_n": grip, "mean_min_force_n": least,
                 "peak_strain": float(max(h["strain"], default=0.0)),
                 "total_slip_m": self._slip.total_m, "slip_events": self._slip.events,

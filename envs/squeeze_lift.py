@@ -1,5 +1,6 @@
-"""SoftGrasp/SqueezeLift-v0 and -v1: squeeze a soft object between two flat palms and lift it
-(v1 prices the force relative to the object's own Coulomb force, see the Rewards table)."""
+"""SoftGrasp/SqueezeLift-v2 (and v0, v1): squeeze a soft object between two flat palms and lift
+it (v1 and v2 price the force relative to the object's own Coulomb force, see the Rewards
+table; v2 ends its own episodes, see Episode End)."""
 
 from __future__ import annotations
 
@@ -11,10 +12,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from softgrasp.envs.model.catalogue import ObjectCatalogue
-from softgrasp.envs.model.families import family_friction, load_family
+from softgrasp.envs.actions import action_to_command
+from softgrasp.envs.model.families import family_friction, family_sampler
 from softgrasp.envs.model.lattice import discretize
 from softgrasp.envs.model.objects import ObjectFamily, ObjectSpec
+from softgrasp.envs.observation import probe_observation
 from softgrasp.envs.physics import BACKENDS, GraspBackend, SimulationDiverged
 from softgrasp.envs.physics.ragged import beside, in_lockstep
 from softgrasp.envs.physics.render import SceneView
@@ -34,22 +36,7 @@ _DISPLACEMENT_MAX_M = 0.1
 _FRICTION_MAX = 2.0
 # Probes remembered per env (a few hundred bytes each): a training set fits many times over.
 _PROBE_MEMO_SIZE = 10_000
-
-
-# -- the env's rules, public so that learners and evaluation apply exactly the same ones ----
-def action_to_command(action: Any, command_max: float) -> Any:
-    """Action in [-1, 1] (clipped) → physical command in [0, command_max], N or m.
-
-    Takes a scalar, a NumPy array or a torch tensor (the SB3 agent's pre-training loss
-    differentiates through it).
-    """
-    clipped = action.clamp(-1.0, 1.0) if hasattr(action, "clamp") else np.clip(action, -1.0, 1.0)
-    return (clipped + 1.0) / 2.0 * command_max
-
-
-def command_to_action(command: Any, command_max: float) -> Any:
-    """The inverse of :func:`action_to_command` on [0, command_max]."""
-    return 2.0 * command / command_max - 1.0
+_MAX_GRASPS_PER_EPISODE = 10**6
 
 
 RESET_OPTIONS = ("object",)
@@ -94,21 +81,19 @@ class SqueezeLiftEnv(gym.Env):
     | Term | When | Value |
     |------|------|-------|
     | ``reward_success`` | the lift holds | ``success_reward`` (default 1.0) |
-    | ``reward_force`` | the lift holds | −``force_cost`` · steady force / F_ref (default cost 0.5; v1: 1.0) |
+    | ``reward_force`` | the lift holds | −``force_cost`` · steady force / F_ref (default cost 0.5; v1 and v2: 1.0) |
     | ``reward_failure`` | slipped, dropped, crushed or diverged | ``failure_penalty`` (default −1.0) |
 
     The terms are in ``info`` and sum to the reward. F_ref (``info["force_reference_n"]``)
-    is ``max_force_n`` in v0 (``force_reference="max_force"``). In v1
+    is ``max_force_n`` in v0 (``force_reference="max_force"``). In v1 and v2
     (``force_reference="coulomb"``) it is the object's own rigid Coulomb force
     W(1 + a/g) / (2 mu) from the observed weight W, the family's documented friction mu (the
     probed one with ``observe_friction``) and the lift's peak acceleration a.
 
-    Why v1: in v0 a percent of excess costs in proportion to the object's weight, so with
-    ``force_cost`` 5 a success above 4 N paid less than a failure, and heavy objects were
-    better dropped. In v1 one percent of excess costs ``force_cost``/100 on every object.
-    For an agent that knows F* to ±2% (Gaussian), the expected reward
-    (1 − c(1 + m))(1 − P) − P with P = Φ(−m/0.02), c = 1, is largest at a margin
-    m ≈ 4.8% over F* (0.8% failures): the optimum the issue asks for, a few percent above F*.
+    Why v1: in v0 a percent of excess costs in proportion to the object's weight (with
+    ``force_cost`` 5 a success above 4 N paid less than a failure); in v1 it costs
+    ``force_cost``/100 on every object, and for an agent that knows F* to ±2% the expected
+    reward is largest about 4.8% above F* (docs/sb3.md).
 
     ## Starting State
     An object drawn from ``object_family`` with ``self.np_random`` (or ``options["object"]``),
@@ -118,11 +103,20 @@ class SqueezeLiftEnv(gym.Env):
     noise-free probe of every object it has probed and reuses it when the object returns.
 
     ## Episode End
-    ``terminated`` is True after the one grasp. The env itself returns ``truncated=False``;
-    made with ``gym.make`` (registered with ``max_episode_steps=1``) the ``TimeLimit``
-    wrapper reports ``truncated=True`` on the same step, so ``terminated`` is what marks a
-    real end (SB3 bootstraps only on a truncation without termination, so never here). If
-    the simulation diverges the outcome is "diverged" (a failure: it pays
+    With ``grasps_per_episode`` 1 (the default) ``terminated`` is True after the one grasp
+    and the env returns ``truncated=False``. v2 is registered without a ``TimeLimit``, so
+    that is what ``gym.make`` returns; v0 and v1 are registered with
+    ``max_episode_steps=1``, whose wrapper also reports ``truncated=True`` on that step (SB3
+    bootstraps only on a truncation without termination, so never here).
+
+    With ``grasps_per_episode`` N > 1 (v2 only: v0's and v1's ``TimeLimit`` ends the episode
+    after one step) each step grasps the current object, then draws and probes the next and
+    returns its observation (its reset info in ``info["next"]``); the episode is truncated
+    after the N-th grasp. Gymnasium's default NEXT_STEP autoreset then wastes 1 step in N + 1
+    instead of every other step: a client that builds its own ``SyncVectorEnv`` (CleanRL)
+    should use N = 16 or more. ``gym.make_vec`` of the id needs none (SAME_STEP).
+
+    If the simulation diverges the outcome is "diverged" (a failure: it pays
     ``failure_penalty``) and ``info["error"]`` holds the message.
 
     ## Info (after ``step``)
@@ -156,9 +150,9 @@ class SqueezeLiftEnv(gym.Env):
     | ``max_force_n`` | float | 10.0 | force at action +1, N |
     | ``max_travel_m`` | float | 0.006 | palm travel at action +1 (displacement mode), m |
     | ``success_reward`` | float | 1.0 | paid when the lift holds, in [0, 1000] |
-    | ``force_cost`` | float | 0.5 | weight of the force term, in [0, 1000] (v1 registers 1.0) |
+    | ``force_cost`` | float | 0.5 | weight of the force term, in [0, 1000] (v1 and v2 register 1.0) |
     | ``failure_penalty`` | float | -1.0 | paid on slip, drop, crush or divergence, in [-1000, 0] |
-    | ``force_reference`` | str | "max_force" | the force term's F_ref: "max_force" (v0) or "coulomb" (v1) |
+    | ``force_reference`` | str | "max_force" | the force term's F_ref: "max_force" (v0) or "coulomb" (v1, v2) |
     | ``probe_forces_n`` | tuple of float | (0.5, 0.6, 0.7, 0.8) | the deformability probe's force ladder, N: its shape and length (the forces are scaled to each object's weight and first estimate) |
     | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
@@ -166,6 +160,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``record_trial`` | bool | False | with "rgb_array": ``step`` returns the trial's frames as ``info["frames"]``, (T, H, W, 3) uint8 (``envs/rig/video.py``; ``write_video`` makes an mp4 or gif) |
     | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
     | ``trial_settings`` | TrialSettings or None | None | lift height, timing and tolerances of the grasp trial |
+    | ``grasps_per_episode`` | int | 1 | grasps in one episode, each on a new object probed at the previous step's end (see Episode End) |
     | ``parallel_probes`` | bool | False | particles only: the damping probe runs on a second backend beside the deformability probe, on another core (the same observation, bit for bit; pays where a core is free) |
 
     Each is readable afterwards as an attribute of the same name; ``observation_names``
@@ -183,6 +178,14 @@ class SqueezeLiftEnv(gym.Env):
     * v1: the force cost is relative to the object's Coulomb force
       (``force_reference="coulomb"``, ``force_cost`` 1.0); observation, action and episode
       unchanged; info gains ``force_reference_n``.
+    * v2: v1's reward and observation; registered without ``TimeLimit``: the env ends its
+      own episodes (``truncated`` is no longer True beside ``terminated``), and
+      ``grasps_per_episode`` runs N grasps in one episode. ``SoftGrasp/SqueezeLiftParticles-v2``
+      is v2 on the particle backend.
+
+    Earlier versions were revised in place before this table followed Gymnasium's rule
+    (the two "v0, revised" lines above changed outcomes and info without a new id); from v2
+    on, every change to reward, outcomes, observation or info is a new version.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
@@ -206,6 +209,7 @@ class SqueezeLiftEnv(gym.Env):
         trial_settings: TrialSettings | None = None,
         record_trial: bool = False,
         parallel_probes: bool = False,
+        grasps_per_episode: int = 1,
     ) -> None:
         self._init_kwargs = dict(locals())
         self._init_kwargs.pop("self")
@@ -229,6 +233,10 @@ class SqueezeLiftEnv(gym.Env):
         for name, value in (("max_force_n", max_force_n), ("max_travel_m", max_travel_m)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}={value!r} must be positive and finite")
+        if isinstance(grasps_per_episode, bool) or not isinstance(grasps_per_episode, int) or (
+                not 1 <= grasps_per_episode <= _MAX_GRASPS_PER_EPISODE):
+            raise ValueError(f"grasps_per_episode={grasps_per_episode!r} must be an integer in"
+                             f" [1, {_MAX_GRASPS_PER_EPISODE}]")
         if not (math.isfinite(sensor_noise) and 0 <= sensor_noise < 1):
             raise ValueError(f"sensor_noise={sensor_noise!r} is outside the range [0, 1)")
         self.backend = backend
@@ -246,12 +254,13 @@ class SqueezeLiftEnv(gym.Env):
         self.render_mode = render_mode
         self.record_trial = bool(record_trial)
         self.parallel_probes = bool(parallel_probes)
+        self.grasps_per_episode = grasps_per_episode
         self.backend_kwargs = dict(backend_kwargs or {})
         self.trial_settings = trial_settings or TrialSettings()
         self._probe = ProbeSettings(forces_n=self.probe_forces_n)
         self.rig_setup = RigSetup(self.backend, self.backend_kwargs, self.trial_settings,
                                   self._probe)
-        self._sampler = _make_sampler(object_family)
+        self._sampler = family_sampler(object_family)
         p = len(self.probe_forces_n)
         self.observation_names: tuple[str, ...] = (
             "weight_n", "deformability_n_per_m", "damping_n_s_per_m",
@@ -276,6 +285,7 @@ class SqueezeLiftEnv(gym.Env):
         self._probe_memo: dict[str, tuple[np.ndarray, dict[str, Any]]] = {}
         self._spec: ObjectSpec | None = None
         self._ready = False
+        self._grasps = 0
 
     # -- gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -285,10 +295,16 @@ class SqueezeLiftEnv(gym.Env):
         if unknown:
             raise ValueError(f"reset options {unknown} are unknown; allowed: {RESET_OPTIONS}")
         spec = options.get("object")
+        if spec is not None and not isinstance(spec, ObjectSpec):
+            raise ValueError(f"options['object'] must be an ObjectSpec, got {type(spec).__name__}")
+        self._grasps = 0
+        return self._draw_and_probe(spec)
+
+    def _draw_and_probe(self, spec: ObjectSpec | None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Place ``spec`` (or one drawn from ``self.np_random``) between the palms and probe
+        it: the observation and the reset info."""
         if spec is None:
             spec = self._sampler(self.np_random)
-        elif not isinstance(spec, ObjectSpec):
-            raise ValueError(f"options['object'] must be an ObjectSpec, got {type(spec).__name__}")
         self._spec = spec
         obs_arr, probe_info = self._run_probe(spec)
         if self.sensor_noise > 0:
@@ -318,23 +334,7 @@ class SqueezeLiftEnv(gym.Env):
             friction = measure_friction(rig, spec)[0] if self.observe_friction else None
         except SimulationDiverged as exc:
             raise RuntimeError(f"the probe of {spec} diverged: {exc}") from exc
-        # A refused damping fit is observed as 0 and flagged in info["probe"], with why.
-        damping_obs = damping.damping_n_s_per_m if damping.fit_ok and math.isfinite(
-            damping.damping_n_s_per_m) else 0.0
-        obs = [probe.weight_n, probe.deformability_n_per_m, damping_obs,
-               *probe.extent_m, *probe.sensed_forces_n, probe.displacements_m[-1]]
-        if friction is not None:
-            obs.append(friction)
-        info = {
-            "deformability_r_squared": probe.r_squared,
-            "forces_n": probe.forces_n.tolist(),
-            "displacements_m": probe.displacements_m.tolist(),
-            "deformability_fit_ok": probe.fit_ok, "deformability_reason": probe.reason,
-            "deformability_lifted": probe.lifted, "deformability_attempts": probe.attempts,
-            "deformability_curvature": probe.curvature,
-            **damping.info(),
-        }
-        obs_arr = np.asarray(obs, dtype=np.float64)
+        obs_arr, info = probe_observation(probe, damping, friction)
         if len(self._probe_memo) < _PROBE_MEMO_SIZE:
             self._probe_memo[key] = (obs_arr.copy(), info)
         return obs_arr, info
@@ -370,8 +370,13 @@ class SqueezeLiftEnv(gym.Env):
                     object=self._spec.to_dict(), **terms)
         if recorder is not None:
             info["frames"] = recorder.video()
+        self._grasps += 1
+        if self._grasps < self.grasps_per_episode:  # the next object, probed now
+            obs, info["next"] = self._draw_and_probe(None)
+            return obs, reward, False, False, info
         self._ready = False
-        return self._obs.copy(), reward, True, False, info
+        last = self.grasps_per_episode > 1  # a run of grasps ends by its length
+        return self._obs.copy(), reward, not last, last, info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -425,7 +430,8 @@ class SqueezeLiftEnv(gym.Env):
         # The physics client cannot be pickled; rebuild it on first use after loading.
         return {"kwargs": self._init_kwargs, "rng": self.np_random.bit_generator.state
                 if self._np_random is not None else None,
-                "spec": self._spec, "obs": getattr(self, "_obs", None), "ready": self._ready}
+                "spec": self._spec, "obs": getattr(self, "_obs", None), "ready": self._ready,
+                "grasps": self._grasps}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state["kwargs"])
@@ -433,17 +439,6 @@ class SqueezeLiftEnv(gym.Env):
             self.np_random = np.random.Generator(np.random.PCG64())
             self.np_random.bit_generator.state = state["rng"]
         self._spec, self._ready = state["spec"], state["ready"]
+        self._grasps = state.get("grasps", 0)
         if state["obs"] is not None:
             self._obs = state["obs"]
-
-
-def _make_sampler(family: str | ObjectFamily | Sequence[ObjectSpec]):
-    if isinstance(family, (ObjectFamily, ObjectCatalogue)):
-        return family.sample
-    if isinstance(family, str) or hasattr(family, "__fspath__"):
-        return load_family(family).sample
-    specs = list(family)
-    if not specs or not all(isinstance(s, ObjectSpec) for s in specs):
-        raise ValueError("object_family must be a family name, a path, an ObjectFamily or a"
-                         f" non-empty list of ObjectSpec; got {family!r}")
-    return lambda rng: specs[int(rng.integers(len(specs)))]

@@ -1,4 +1,4 @@
-"""``gymnasium.make_vec("SoftGrasp/SqueezeLift-v0", num_envs=N)``: vector envs that use
+"""``gymnasium.make_vec("SoftGrasp/SqueezeLift-v2", num_envs=N)``: vector envs that use
 every step.
 
 A SqueezeLift episode is one step long. Gymnasium 1.x vector envs reset a finished
@@ -33,23 +33,38 @@ from gymnasium.vector.utils import iterate
 from softgrasp.envs.physics.ragged import lockstep_map
 
 
+def make_vector_env_v2(num_envs: int = 1, **kwargs: Any) -> VectorEnv:
+    """v2's vector entry point: :func:`make_vector_env` of sub-envs that end their own
+    episodes (no TimeLimit)."""
+    from softgrasp.envs import ENV_ID_V2
+
+    return make_vector_env(num_envs, env_id=ENV_ID_V2, **kwargs)
+
+
 def make_vector_env(num_envs: int = 1, *, asynchronous: bool = False, native: bool | None = None,
-                    max_episode_steps: int | None = None, **env_kwargs: Any) -> VectorEnv:
+                    max_episode_steps: int | None = None, env_id: str | None = None,
+                    **env_kwargs: Any) -> VectorEnv:
     """``num_envs`` SqueezeLift envs, SAME_STEP autoreset; ``env_kwargs`` go to every env's
     constructor. ``asynchronous=True``: one process each. Else, with the particle backend
     (``native`` None or True), :class:`LockstepVectorEnv`: the N envs in one process, their
-    N objects stepped in shared passes; ``native=False`` or PyBullet: one after another."""
+    N objects stepped in shared passes; ``native=False`` or PyBullet: one after another.
+    ``env_id`` is the id each sub-env is made from (default v0's, whose TimeLimit v1 shares)."""
     from softgrasp.envs import ENV_ID
 
+    env_id = env_id or ENV_ID
     if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
         raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
+    if env_kwargs.get("grasps_per_episode", 1) != 1:
+        raise ValueError("grasps_per_episode is for vector envs that reset on the next step"
+                         " (NEXT_STEP); this one resets in the same step and wastes none at 1:"
+                         " drop it, or use vectorization_mode='sync' or 'async'")
 
     def one() -> gym.Env:
         # v0's id with the caller's kwargs is v1 too when they carry v1's reward; gymnasium
         # would warn that v0 is out of date on every env built here.
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
-            return gym.make(ENV_ID, max_episode_steps=max_episode_steps, **env_kwargs)
+            return gym.make(env_id, max_episode_steps=max_episode_steps, **env_kwargs)
 
     if asynchronous:
         return AsyncVectorEnv([one] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)

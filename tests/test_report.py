@@ -299,3 +299,91 @@ def test_objects_without_a_true_d_are_named(fake):
         {"object": "abc", "shape": "mesh", "reason": "ValueError: open mesh"}]}}
     (line,) = probe_markdown(results)
     assert "No true D for mesh `abc`: ValueError: open mesh." in line
+
+
+def _headline(md: str) -> str:
+    """The paragraph right after report.md's title."""
+    title, blank, headline, *_ = md.splitlines()
+    assert title == "# softgrasp evaluation" and blank == ""
+    return headline
+
+
+def _sentences(text: str) -> list[str]:
+    # Sentences end in ". " before a capital or a digit; "F/F* − 1" and "5.0%" do not split.
+    return re.split(r"(?<=\.) (?=[A-Z0-9])", text)
+
+
+def _said(r: dict) -> str:
+    won = round(r["success_rate"] * r["n"])
+    return (f"{won} of {r['n']} ({100 * r['success_rate']:.1f}%) at a median"
+            f" {100 * r['median_excess_force']:.1f}% above F*")
+
+
+def test_report_opens_with_three_sentences_from_the_results(fake, report):
+    results = fake[0]
+    best, learners, left_out = _sentences(_headline(report[1]))
+    ms = results["methods"]
+    top = max(r["success_rate"] for r in ms.values())
+    winner = min((m for m in ms if ms[m]["success_rate"] == top),
+                 key=lambda m: ms[m]["median_excess_force"])
+    assert best.startswith(f"Of the {len(ms)} methods run, {winner} lifted the most")
+    assert _said(ms[winner]).replace("F*", "the minimum lifting force F*") in best
+    assert "ranked by success rate, ties broken by the lower median excess" in best
+    assert f"table_interpolated) lifted {_said(ms['table_interpolated'])}" in learners
+    assert f"(sb3) lifted {_said(ms['sb3'])}" in learners
+    gap = 100 * (ms["sb3"]["median_excess_force"] - ms["table_interpolated"]["median_excess_force"])
+    assert learners.endswith(f"SB3 lifted as many objects as the table at a median excess"
+                             f" {gap:.1f} percentage points higher.")
+    assert left_out.startswith("8 of 10 requested objects were scored, and 2 left out: ")
+    for e in results["counts"]["excluded"]:
+        assert f"`{e['object']}` ({e['shape']}, {e['reason']})" in left_out
+    assert left_out.endswith("; every method was run.")
+
+
+def test_headline_says_when_sb3_is_missing_and_why(fake):
+    from softgrasp.experiments.reports.report import headline_markdown
+
+    results = fake[0]
+    why = "runs/quick holds no sb3_model.zip (trained with --agents table)"
+    one_out = {**results["counts"], "scored": 9,
+               "excluded": results["counts"]["excluded"][:1]}
+    # One failure outranks any excess: coulomb_probed, least excess, loses to table_recursive.
+    methods = {m: r for m, r in results["methods"].items() if m != "sb3"}
+    methods["coulomb_probed"] = {**methods["coulomb_probed"], "success_rate": 7 / 8,
+                                 "median_excess_force": 0.0}
+    (text,) = headline_markdown({**results, "counts": one_out, "methods": methods,
+                                 "methods_skipped": {"sb3": why}})
+    best, learners, left_out = _sentences(text)
+    assert best.startswith("Of the 10 methods run, table_recursive lifted the most")
+    assert "8 of 8 (100.0%) at a median 3.0% above the minimum lifting force F*" in best
+    assert "SB3 (sb3) was not evaluated, so the two cannot be compared here" in learners
+    assert f"lifted {_said(methods['table_interpolated'])}" in learners
+    (gone,) = one_out["excluded"]
+    assert left_out == (f"9 of 10 requested objects were scored, and 1 left out: `{gone['object']}`"
+                        f" ({gone['shape']}, {gone['reason']}); sb3 was not run because {why}.")
+
+
+def test_headline_survives_no_methods_and_no_exclusions(fake):
+    from softgrasp.experiments.reports.report import headline_markdown
+
+    counts = {"requested": 3, "scored": 3, "infeasible": 0, "probe_failed": 0, "excluded": []}
+    (text,) = headline_markdown({**fake[0], "counts": counts, "methods": {},
+                                 "methods_skipped": {}})
+    assert text.startswith("No method was scored")
+    assert "the learning table (table_interpolated) was not evaluated" in text.lower()
+    assert text.endswith("All 3 requested objects were scored; every method was run.")
+
+
+def test_headline_counts_many_exclusions_by_reason(fake):
+    from softgrasp.experiments.reports.report import headline_markdown
+
+    many = [{"object": f"obj{i}", "shape": "sphere",
+             "reason": "no force up to 30 N lifted it" if i % 3 else "the probe failed: diverged"}
+            for i in range(7)]
+    counts = {"requested": 15, "scored": 8, "infeasible": 4, "probe_failed": 3, "excluded": many}
+    (text,) = headline_markdown({**fake[0], "counts": counts})
+    left_out = _sentences(text)[-1]
+    assert left_out.startswith("8 of 15 requested objects were scored, and 7 left out (not"
+                               " lifted up to the oracle's cap: 4, probe failure: 3; the table"
+                               " below names each)")
+    assert "obj0" not in left_out

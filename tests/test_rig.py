@@ -9,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from softgrasp.envs.actions import action_to_command, command_to_action
 from softgrasp.envs.labels.oracle_labels import LabelJob, label_cache_key, label_one
 from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.reward import RewardWeights, grasp_reward
@@ -16,7 +17,7 @@ from softgrasp.envs.rig.oracle import OracleSettings
 from softgrasp.envs.rig.probes import ProbeSettings
 from softgrasp.envs.rig.setup import RigSetup
 from softgrasp.envs.rig.trial import TrialSettings
-from softgrasp.envs.squeeze_lift import SqueezeLiftEnv, action_to_command, command_to_action
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
 SPEC = ObjectSpec("box", (0.04, 0.04, 0.04), 0.1, 800.0, friction=0.6)
 ENV = {"backend": "particles", "object_family": "train", "max_force_n": 10.0}

@@ -26,13 +26,14 @@ from softgrasp.agents.sb3.regressor import (
 )
 from softgrasp.agents.sb3.training_envs import ActionMap, ResidualAction, TrainingInfo, log_features
 from softgrasp.agents.sb3.warm_start import prefill_transitions, relative_loss
+from softgrasp.envs.actions import action_to_command, command_to_action
 from softgrasp.envs.labels.oracle_labels import OracleLabel, label_objects
 from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.reward import RewardWeights, grasp_reward
 from softgrasp.envs.rig.oracle import OracleSettings, coulomb_force_n
 from softgrasp.envs.rig.setup import SimulationDiverged
 from softgrasp.envs.rig.trial import GraspOutcome, TrialSettings
-from softgrasp.envs.squeeze_lift import SqueezeLiftEnv, action_to_command, command_to_action
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
 # Heavy-ish, soft-ish small boxes: few lattice nodes and a large stable time step.
 SPECS = [

@@ -22,7 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from softgrasp.agents.learning_table import LearningTable
-from softgrasp.envs.squeeze_lift import command_to_action
+from softgrasp.envs.actions import command_to_action
 from softgrasp.envs.util.validation import (
     NON_NEGATIVE,
     POSITIVE,

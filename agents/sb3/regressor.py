@@ -11,7 +11,7 @@ Then ``model.learn`` runs ``total_timesteps`` env trials. Observations pass thro
 decades) and
 SB3's ``VecNormalize`` (``norm_obs=True``, ``norm_reward=False``), whose statistics are
 seeded from the labels and saved with the model. The command is the env's own
-:func:`~softgrasp.envs.squeeze_lift.action_to_command` of the action.
+:func:`~softgrasp.envs.actions.action_to_command` of the action.
 
 Use (train.py)::
 

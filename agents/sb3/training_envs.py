@@ -26,11 +26,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
+from softgrasp.envs.actions import action_to_command, command_to_action
 from softgrasp.envs.model.objects import ObjectFamily, ObjectSpec
 from softgrasp.envs.rig.oracle import MIN_FRICTION, coulomb_force_n, palm_travel_m
 from softgrasp.envs.rig.setup import SimulationDiverged
 from softgrasp.envs.rig.trial import TrialSettings
-from softgrasp.envs.squeeze_lift import SqueezeLiftEnv, action_to_command, command_to_action
+from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 
 logger = logging.getLogger(__name__)
 

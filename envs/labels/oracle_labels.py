@@ -15,15 +15,22 @@ import hashlib
 import json
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from softgrasp.envs.labels.executors import LOCAL, ExecutorSettings
-from softgrasp.envs.labels.parallel import map_jobs
+from softgrasp.envs.labels.parallel import (
+    JobBar,
+    map_jobs,
+    report_begun,
+    report_step,
+    reporting,
+)
 from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.physics.base import GraspBackend
 from softgrasp.envs.physics.ragged import lockstep_map
 from softgrasp.envs.rig.oracle import OracleResult, OracleSettings, coulomb_force_n, palm_travel_m
 from softgrasp.envs.rig.setup import RigSetup
@@ -41,6 +48,8 @@ LOCKSTEP_WIDTH = 8
 _KEY_IGNORES = ("object_family", "render_mode")
 # A lost worker's error text kept in a label's reason (Ray's tracebacks run long).
 _REASON_CHARS = 300
+# What the label bars count within a label (a search runs several grasp trials).
+_TRIALS = "trials"
 
 
 @dataclass(frozen=True)
@@ -175,6 +184,30 @@ def _travel_label(spec: ObjectSpec, obs: np.ndarray, res: OracleResult,
                        tuple(sorted((t.command, t.outcome) for t in res.trials)))
 
 
+@dataclass(frozen=True)
+class _TrialReportingRig(RigSetup):
+    """A rig setup whose backends report each grasp trial to the label bar as it begins
+    (:func:`softgrasp.envs.labels.parallel.report_step`), so that the bar moves within a
+    label (one search, several trials). Every trial pass begins by resetting its backend to
+    the object (``softgrasp.envs.rig.trial``), so a backend's ``reset`` reports, then runs
+    as it would: the backend is the setup's own, of its own class, and the label the same."""
+
+    @classmethod
+    def around(cls, rig: RigSetup) -> _TrialReportingRig:
+        return cls(**{f.name: getattr(rig, f.name) for f in fields(RigSetup)})
+
+    def make_backend(self, batch_size: int = 1, **extra: Any) -> GraspBackend:
+        backend = super().make_backend(batch_size, **extra)
+        reset = backend.reset
+
+        def reported_reset(*args: Any, **kwargs: Any) -> Any:
+            report_step()
+            return reset(*args, **kwargs)
+
+        backend.reset = reported_reset  # this instance only
+        return backend
+
+
 def _probe_and_search(env: SqueezeLiftEnv, job: LabelJob, speculate: bool = False
                       ) -> tuple[OracleLabel, bool]:
     """The label of ``job.spec`` and whether it may be cached (not a failure's label);
@@ -189,8 +222,10 @@ def _probe_and_search(env: SqueezeLiftEnv, job: LabelJob, speculate: bool = Fals
             start = float(palm_travel_m(coulomb_force_n(
                 job.spec.friction, mass_kg=job.spec.mass_kg,
                 accel_m_s2=env.trial_settings.lift_peak_accel_m_s2()), d))
-        res = env.rig_setup.min_grasp_force(job.spec, job.oracle, job.oracle_batch_size,
-                                            env.control_mode, start, speculate)
+        # Reported trials only where a bar listens: without one, the env's setup as it is.
+        rig = _TrialReportingRig.around(env.rig_setup) if reporting() else env.rig_setup
+        res = rig.min_grasp_force(job.spec, job.oracle, job.oracle_batch_size,
+                                  env.control_mode, start, speculate)
     except Exception as exc:  # noqa: BLE001 - one object's failure, reported with it
         why = f"{stage} failed: {type(exc).__name__}: {exc}"
         return _failed_label(job.spec, env.observation_space.shape, why), False
@@ -219,6 +254,12 @@ class _LabelContext:
     """One label in this process: its oracle's next trial guessed on the other core."""
 
 
+def _begun_label_spec(ctx: _LabelContext, spec: ObjectSpec) -> tuple[OracleLabel, bool]:
+    """:func:`_label_spec`, counted on the bar as it begins (the lockstep runs it itself)."""
+    report_begun()
+    return _label_spec(ctx, spec)
+
+
 def _label_spec(ctx: _LabelContext, spec: ObjectSpec) -> tuple[OracleLabel, bool]:
     """A worker's job: one object's label, uncached (the driver keeps the cache)."""
     env = SqueezeLiftEnv(**ctx.env_kwargs)
@@ -241,7 +282,9 @@ def label_objects(
     executor: ExecutorSettings = LOCAL,
 ) -> list[OracleLabel]:
     """Label every spec on ``executor`` (by default ``workers`` local processes), in input
-    order, with a progress bar (over the labels not already cached).
+    order, with a progress bar (over the labels not already cached) that counts the labels
+    under way and their grasp trials before the first label ends
+    (:class:`softgrasp.envs.labels.parallel.JobBar`); ``progress=False`` prints nothing.
 
     Only this process reads and writes the cache: a cached label is never sent to a worker,
     and each new label is written the moment it arrives, so a run stopped midway (Ctrl-C, a
@@ -281,24 +324,27 @@ def label_objects(
     in_process = executor.kind == "local" and env_kwargs.get("backend") == "particles"
     if in_process and len(todo) == 1 and oracle_batch_size == 1:
         # One label: no second object to share the cores with, so its oracle guesses its
-        # next trial on the other one (softgrasp.envs.rig.oracle_speculation: the same label).
-        store(0, _label_spec(replace(ctx, speculate=True), specs[todo[0]]))
+        # next trial on the other one (softgrasp.envs.rig.oracle_speculation: the same label;
+        # the bar's trials count the guesses too).
+        with JobBar(1, desc, disable=not progress, step_unit=_TRIALS) as bar:
+            store(0, _begun_label_spec(replace(ctx, speculate=True), specs[todo[0]]))
+            bar.update()
         return [lab for lab in labels if lab is not None]
     if workers <= 1 and in_process and len(todo) > 1:
-        from tqdm.auto import tqdm
-
-        with tqdm(total=len(todo), desc=desc, disable=not progress, unit="obj") as bar:
+        with JobBar(len(todo), desc, disable=not progress, concurrency=LOCKSTEP_WIDTH,
+                    step_unit=_TRIALS) as bar:
             def done(k: int, result: tuple[OracleLabel, bool]) -> None:
                 store(k, result)
                 bar.update()
 
-            lockstep_map(functools.partial(_label_spec, ctx), [specs[i] for i in todo],
+            lockstep_map(functools.partial(_begun_label_spec, ctx), [specs[i] for i in todo],
                          LOCKSTEP_WIDTH, done)
         return [lab for lab in labels if lab is not None]
     # One label per task: a label takes seconds, far above Ray's per-task overhead, and it
     # reaches the cache the moment it is done.
     map_jobs(_label_spec, [specs[i] for i in todo], workers, progress, desc,
-             executor=executor, shared=ctx, jobs_per_task=1, on_result=store, on_failure=lost)
+             executor=executor, shared=ctx, jobs_per_task=1, on_result=store, on_failure=lost,
+             step_unit=_TRIALS)
     return [lab for lab in labels if lab is not None]
 
 

@@ -31,13 +31,16 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import ray
 from ray.exceptions import RayError
 
 from softgrasp.envs.labels.executors import NO_SHARED, ExecutorSettings
 from softgrasp.envs.util.blas import BLAS_THREADS_VAR
+
+if TYPE_CHECKING:  # parallel imports this module: its bar comes in as an argument
+    from softgrasp.envs.labels.parallel import JobBar
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -158,14 +161,12 @@ _REMOTE_BATCH = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions
     run_batch)
 
 
-def map_on_ray(fn: Callable[..., R], jobs: Sequence[J], *, workers: int, progress: bool,
-               desc: str, unit: str, settings: ExecutorSettings, shared: Any,
+def map_on_ray(fn: Callable[..., R], jobs: Sequence[J], *, workers: int,
+               make_bar: Callable[..., JobBar], settings: ExecutorSettings, shared: Any,
                jobs_per_task: int | None, on_result: Callable[[int, R], None] | None,
                on_failure: Callable[[J, BaseException], R] | None) -> list[R]:
-    """:func:`softgrasp.envs.labels.parallel.map_jobs` on Ray (see the module docstring)."""
-    from tqdm.auto import tqdm
-
-
+    """:func:`softgrasp.envs.labels.parallel.map_jobs` on Ray (see the module docstring).
+    ``make_bar(concurrency=, running=)``: the map's progress bar."""
     if not jobs:
         return []
     cpus = connect(settings, workers)
@@ -177,7 +178,9 @@ def map_on_ray(fn: Callable[..., R], jobs: Sequence[J], *, workers: int, progres
     pending: dict[ray.ObjectRef, list[int]] = {}
     out: list[Any] = [None] * len(jobs)
     failures: dict[int, BaseException] = {}
-    bar = tqdm(total=len(jobs), desc=desc, disable=not progress, unit=unit)
+    # A worker's results arrive a task at a time: the remaining time shows once a task
+    # per CPU could have ended. Ray's workers report no steps (no bar listens there).
+    bar = make_bar(concurrency=cpus * size, running="in_flight")
     asked = time.monotonic()
     try:
         while queue or pending:
@@ -187,8 +190,10 @@ def map_on_ray(fn: Callable[..., R], jobs: Sequence[J], *, workers: int, progres
                 batch = queue.popleft()
                 ref = task.remote(fn, with_shared, shared_ref, [jobs[i] for i in batch])
                 pending[ref] = batch
+            bar.set_in_flight(sum(map(len, pending.values())))
             (ref,), _ = ray.wait(list(pending), num_returns=1)
             batch = pending.pop(ref)
+            bar.set_in_flight(sum(map(len, pending.values())))
             try:
                 results = ray.get(ref)
             except RayError as exc:

@@ -6,7 +6,7 @@ and objects files that list specs one by one."""
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -70,3 +70,18 @@ def family_friction(object_family: str | os.PathLike | ObjectFamily | ObjectCata
     if isinstance(object_family, (str, os.PathLike)):
         return load_family(object_family).documented_friction
     return float(np.median([spec.friction for spec in object_family]))
+
+
+def family_sampler(family: str | os.PathLike | ObjectFamily | ObjectCatalogue
+                   | Sequence[ObjectSpec]) -> Callable[[np.random.Generator], ObjectSpec]:
+    """``rng -> ObjectSpec``: a draw from a family (by name, path or object), or a uniform
+    pick from a list of specs."""
+    if isinstance(family, (ObjectFamily, ObjectCatalogue)):
+        return family.sample
+    if isinstance(family, str) or hasattr(family, "__fspath__"):
+        return load_family(family).sample
+    specs = list(family)
+    if not specs or not all(isinstance(s, ObjectSpec) for s in specs):
+        raise ValueError("object_family must be a family name, a path, an ObjectFamily or a"
+                         f" non-empty list of ObjectSpec; got {family!r}")
+    return lambda rng: specs[int(rng.integers(len(specs)))]

@@ -6,8 +6,9 @@ ground. It does not follow the object: frames of one trial line up into a video
 (``envs/rig/video.py``). The object is coloured by its local compressive strain
 (:func:`node_strain`, :func:`strain_colours`): pale yellow unstrained, through orange, to
 red at the object's crush limit ``spec.strain_limit``; a strip at the top left shows the
-scale. A dashed line marks the lift height h above the ground, a black bar in the ground
-is 1 cm long.
+scale, from 0% to that limit in percent. A dashed line marks the lift height h above the
+ground ("lift h"), a black bar in the ground is 1 cm long ("1 cm"). The labels are drawn
+into the frame (``envs/physics/frame_labels.py``), so a saved frame or video carries them.
 
 PyBullet draws the scene with its TinyRenderer (``envs/physics/bullet/camera.py``) and
 repaints it in this palette; ``ParticleBackend.render_rgb`` draws it with
@@ -25,6 +26,7 @@ import numpy as np
 
 from softgrasp.envs.model.lattice import Lattice
 from softgrasp.envs.physics.base import Sensors
+from softgrasp.envs.physics.frame_labels import draw_text, label_scale, text_size
 
 BACKGROUND = (236, 240, 246)
 GROUND = (150, 150, 150)
@@ -41,9 +43,13 @@ DEFAULT_LIFT_HEADROOM_M = 0.05
 PALM_DRAW_THICKNESS_M = 0.01
 """Drawn palm thickness (the particle backend's palms are planes; Bullet's are 1 cm)."""
 SCALE_BAR_M = 0.01
+LIFT_LABEL = "lift h"
+"""The dashed line's name: the lift height h of the trial (TrialSettings.lift_height_m)."""
 # Legend strip and marks, as fractions of the frame.
 _LEGEND_W, _LEGEND_H, _LEGEND_MARGIN = 0.22, 0.04, 0.03
 _DASH_PX = 6
+_LABEL_GAP = 2
+"""Space between a label and what it names (or the next line of text), in strokes."""
 # Surface shading: a face turned fully away from the light is this much darker.
 _SHADE_DEPTH = 0.35
 # Towards the light, from the object: the camera's side (-y), from above and the left.
@@ -132,10 +138,13 @@ Projector = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 """Maps world (x, z) at y = 0 to frame (column, row) floats."""
 
 
-def draw_overlays(frame: np.ndarray, view: SceneView, project: Projector) -> None:
-    """In place: the strain legend (top left), the 1 cm scale bar (in the ground, at the
-    object's depth) and a dashed line at the view's lift height h, where ``project`` puts
-    world points of the plane y = 0."""
+def draw_overlays(frame: np.ndarray, view: SceneView, project: Projector,
+                  strain_limit: float) -> None:
+    """In place: the strain legend (top left, 0% to the object's crush limit
+    ``strain_limit``), the 1 cm scale bar (in the ground, at the object's depth) and a
+    dashed line at the view's lift height h, where ``project`` puts world points of the
+    plane y = 0; each labelled (:mod:`softgrasp.envs.physics.frame_labels`) where the frame
+    is large enough for text."""
     height, width = frame.shape[:2]
     lw, lh = max(int(_LEGEND_W * width), 2), max(int(_LEGEND_H * height), 1)
     m = max(int(_LEGEND_MARGIN * min(width, height)), 1)
@@ -148,12 +157,55 @@ def draw_overlays(frame: np.ndarray, view: SceneView, project: Projector) -> Non
     r = int(np.clip((rows[0] + height) / 2.0, 0, height - 2))
     frame[r:r + 2, m:m + bar] = MARK
     row = int(round(rows[2]))
-    if view.lift_height_m > 0 and 0 <= row < height:
+    lifted = view.lift_height_m > 0 and 0 <= row < height
+    if lifted:
         c0, c1 = int(np.clip(cols[2], 0, width)), int(np.clip(cols[3], 0, width))
         for start in range(c0, c1, 2 * _DASH_PX):
             line = frame[row, start:min(start + _DASH_PX, c1)]
             # Only over the background: the line is behind the palms and the object.
             line[np.all(line == BACKGROUND, axis=-1)] = MARK
+    s = label_scale(height)
+    if not s:
+        return
+    gap, text_h = _LABEL_GAP * s, text_size("0", s)[1]
+    _label_legend(frame, (m, m, lw, lh), strain_limit, s)
+    draw_text(frame, f"{100 * SCALE_BAR_M:g} cm", m + bar + gap,
+              int(np.clip(r + 1 - text_h // 2, 0, height - text_h)), MARK, s)
+    if lifted:  # at the right end, above the line (below it where the frame's top is near)
+        top = row - gap - s - text_h if row - gap - s - text_h >= 0 else row + gap
+        draw_text(frame, LIFT_LABEL, width - m - text_size(LIFT_LABEL, s)[0], top, MARK, s,
+                  BACKGROUND)
+
+
+def strain_limit_label(strain_limit: float) -> str:
+    """The number at the legend's red end: the crush limit in percent, two digits."""
+    return f"{100 * strain_limit:.2g}%"
+
+
+def _label_legend(frame: np.ndarray, box: tuple[int, int, int, int], strain_limit: float,
+                  s: int) -> None:
+    """Under the legend strip ``box`` (column, row, width, height), within its columns:
+    ticks at both ends, "0%" and the crush limit under them, and "strain" and "limit" under
+    the numbers; what does not fit is left out. Haloed: an open palm may stand behind."""
+    col, row, lw, lh = box
+    gap, text_h = _LABEL_GAP * s, text_size("0", s)[1]
+    tick_row = row + lh + 1
+    numbers_row = tick_row + gap + s
+    words_row = numbers_row + text_h + gap
+    limit = strain_limit_label(strain_limit)
+    (zero_w, _), (limit_w, _) = text_size("0%", s), text_size(limit, s)
+    if zero_w + gap + limit_w > lw:
+        return
+    for c in (col, col + lw - s):  # ticks at both ends: the numbers name them
+        frame[tick_row:tick_row + gap, c:c + s] = MARK
+    draw_text(frame, "0%", col, numbers_row, MARK, s, BACKGROUND)
+    draw_text(frame, limit, col + lw - limit_w, numbers_row, MARK, s, BACKGROUND)
+    (strain_w, _), (word_w, _) = text_size("strain", s), text_size("limit", s)
+    if strain_w + gap + word_w <= lw:
+        draw_text(frame, "strain", col, words_row, MARK, s, BACKGROUND)
+        draw_text(frame, "limit", col + lw - word_w, words_row, MARK, s, BACKGROUND)
+    elif strain_w <= lw:
+        draw_text(frame, "strain", col, words_row, MARK, s, BACKGROUND)
 
 
 _FACES: dict[int, tuple[Lattice, np.ndarray]] = {}
@@ -236,7 +288,8 @@ def render_side_view(points_m: np.ndarray, sensors: Sensors, lattice: Lattice,
         c0, c1 = (int(np.clip(round(c), 0, width)) for c in pcols)
         r1 = int(np.clip(round(prows[1]), 0, height))
         frame[:r1, c0:c1] = PALM
-    draw_overlays(frame, view, lambda x, z: view.to_px(x, z, width, height))
+    draw_overlays(frame, view, lambda x, z: view.to_px(x, z, width, height),
+                  lattice.spec.strain_limit)
     return frame
 
 

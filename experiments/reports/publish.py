@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from softgrasp.envs.util.files import atomic_write_text
+from softgrasp.registration import ID_TABLE
 from softgrasp.experiments.reports.report import methods_table_markdown
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -33,6 +34,9 @@ LEARNERS = ("table_interpolated", "sb3", "supervised")
 """The headline's learner columns; every other method but the table's variants is a
 baseline, of which the headline shows the one with the highest success."""
 HEADLINE = "headline"
+ENVS = "envs"
+ENV_SPEED = ROOT / "docs" / "env_speed.json"
+"""Written by ``benchmarks/bench_ids.py --write``: each current id's steps/s."""
 
 
 def _pct(v: float | None) -> str:
@@ -101,6 +105,23 @@ def headline(files: list[Path]) -> str:
                       f"<!-- /results:{HEADLINE} -->"])
 
 
+def envs_table(speed: dict[str, Any]) -> str:
+    """The README's block: the current ids, their backend, what a step is and the steps/s a
+    CleanRL-style client gets (from ``speed``, bench_ids.py's file)."""
+    prov = speed.get("provenance") or {}
+    rows = ["| id | backend | one step is | steps/s |", "|---|---|---|---|"]
+    for env_id, backend, step in ID_TABLE:
+        got = speed["ids"].get(env_id)
+        rows.append(f"| `{env_id}` | {backend} | {step} | "
+                    f"{'–' if got is None else format(got['steps_per_s'], '.3g')} |")
+    return "\n".join([f"<!-- results:{ENVS} -->", *rows, "",
+                      "steps/s: a CleanRL-style PPO client (Gymnasium's SyncVectorEnv of 2,"
+                      " NEXT_STEP autoreset, SqueezeLift with `grasps_per_episode=16`),"
+                      f" `{prov.get('command', 'python benchmarks/bench_ids.py --write')}` at"
+                      f" commit `{prov.get('commit', 'unknown')}` on a 2-core machine.",
+                      f"<!-- /results:{ENVS} -->"])
+
+
 def _replace(text: str, name: str, new: str, where: str) -> str:
     pattern = re.compile(rf"<!-- results:{re.escape(name)} -->.*?<!-- /results:"
                          rf"{re.escape(name)} -->", re.S)
@@ -120,8 +141,10 @@ def render(results_md: str, files: list[Path]) -> str:
 
 
 def render_readme(readme: str, files: list[Path]) -> str:
-    """``readme`` with its headline block made from ``files``."""
-    return _replace(readme, HEADLINE, headline(files), "README.md")
+    """``readme`` with its headline block made from ``files`` and its environment table
+    from docs/env_speed.json."""
+    readme = _replace(readme, HEADLINE, headline(files), "README.md")
+    return _replace(readme, ENVS, envs_table(json.loads(ENV_SPEED.read_text())), "README.md")
 
 
 def main(argv: list[str] | None = None) -> int:

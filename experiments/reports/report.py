@@ -1,9 +1,11 @@
 """The evaluation report: report.md with its figures (PNG), and the terminal summary.
 
-report.md explains itself: a preamble (what was run, on which objects, which were left out
-and why), a glossary of the methods and metrics, the methods table, and each figure
-(:mod:`softgrasp.experiments.reports.figures`) with a caption saying what it shows and how to read it. Paths
-are relative: figures by file name, next to report.md; the run as results.json gives it.
+report.md explains itself: a headline (the best method, the learning table against SB3, what
+was left out), a preamble (what was run, on which objects, which were left out and why), a
+glossary of the methods and metrics, the methods table, and each figure
+(:mod:`softgrasp.experiments.reports.figures`) with a caption saying what it shows and how to
+read it. Paths are relative: figures by file name, next to report.md; the run as results.json
+gives it.
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from softgrasp.envs.util.files import atomic_write_bytes, atomic_write_text
 from softgrasp.envs.labels.oracle_labels import OracleLabel
 from softgrasp.envs.rig.trial import GraspOutcome
+from softgrasp.envs.util.files import atomic_write_bytes, atomic_write_text
 from softgrasp.experiments.reports import figures
 from softgrasp.experiments.scoring import METHODS
 
@@ -54,7 +56,8 @@ METHOD_GLOSSARY: dict[str, str] = {
     "max_force": "always the largest command the action space allows: never too little,"
                  " always too much.",
 }
-"""What each method commands (softgrasp.experiments.baselines and softgrasp.experiments.scoring say how)."""
+"""What each method commands (softgrasp.experiments.baselines and softgrasp.experiments.scoring
+say how)."""
 
 METRIC_GLOSSARY: dict[str, str] = {
     "F*": "the oracle's minimum lifting force: the smallest squeeze force per palm that"
@@ -128,7 +131,8 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
                      out / "refinement.png"), figures.REFINEMENT_CAPTION, []),
         *[(title, name, caption, []) for title, name, caption in more],
     ]
-    md = ["# softgrasp evaluation", "", *preamble_markdown(results), "",
+    md = ["# softgrasp evaluation", "", *headline_markdown(results), "",
+          *preamble_markdown(results), "",
           "## Results", "", methods_table_markdown(results), "",
           "*Table. One row per method over the scored test objects; success with its Wilson"
           " 95% interval, excess F/F* − 1 over the successes, failure rates by kind and the"
@@ -143,6 +147,99 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
     path = out / "report.md"
     atomic_write_text(path, "\n".join(md))
     return path
+
+
+LEARNING_TABLE = "table_interpolated"
+"""The paper's learning table as the headline compares it with SB3."""
+SB3 = "sb3"
+_NAMED_EXCLUSIONS = 5
+"""Up to this many left-out objects the headline names each; beyond, it counts them by reason
+(the preamble's table names every one)."""
+
+
+def headline_markdown(results: dict[str, Any]) -> list[str]:
+    """report.md's opening paragraph, three sentences from ``results``: the best method, the
+    learning table against SB3, and what was left out and why."""
+    return [" ".join((_best_sentence(results), _learners_sentence(results),
+                      _left_out_sentence(results)))]
+
+
+def _lifted(r: dict[str, Any], force: str = "F*") -> str:
+    """"29 of 30 (96.7%) at a median 5.0% above F*": one method's success and excess."""
+    won = round(r["success_rate"] * r["n"])
+    text = f"{won} of {r['n']} ({_pct(r['success_rate'])})"
+    x = r.get("median_excess_force")
+    return text if x is None else text + f" at a median {_pct(x)} above {force}"
+
+
+def _best_sentence(results: dict[str, Any]) -> str:
+    """The method with the highest success rate, ties broken by the lower median excess."""
+    ms, n = results["methods"], results["counts"]["scored"]
+    if not ms:
+        return f"No method was scored ({n} of {results['counts']['requested']} objects scored)."
+
+    def rank(m: str) -> tuple[float, float, int]:
+        x = ms[m].get("median_excess_force")
+        order = METHODS.index(m) if m in METHODS else len(METHODS)
+        return -ms[m]["success_rate"], math.inf if x is None else x, order
+
+    best = min(ms, key=rank)
+    if ms[best]["success_rate"] == 0:
+        return f"None of the {len(ms)} methods run lifted any of the {n} scored objects."
+    return (f"Of the {len(ms)} methods run, {best} lifted the most scored test objects at the"
+            f" least excess: {_lifted(ms[best], 'the minimum lifting force F*')} (ranked by"
+            " success rate, ties broken by the lower median excess F/F* − 1).")
+
+
+def _learners_sentence(results: dict[str, Any]) -> str:
+    """The learning table and SB3 side by side, each with its success and median excess."""
+    ms = results["methods"]
+    table, sb3 = ms.get(LEARNING_TABLE), ms.get(SB3)
+    said = [f"{name} ({m}) " + (f"lifted {_lifted(ms[m])}" if m in ms else "was not evaluated")
+            for name, m in (("the learning table", LEARNING_TABLE), ("SB3", SB3))]
+    said[0] = said[0][0].upper() + said[0][1:]
+    if table is None or sb3 is None:
+        return f"{said[0]}, and {said[1]}, so the two cannot be compared here."
+    more = round(sb3["success_rate"] * sb3["n"]) - round(table["success_rate"] * table["n"])
+    lifted = (f"{abs(more)} {'more' if more > 0 else 'fewer'} object{'s' * (abs(more) != 1)}"
+              " than the table" if more else "as many objects as the table")
+    xs, xt = sb3.get("median_excess_force"), table.get("median_excess_force")
+    if xs is None or xt is None:  # one of them lifted nothing: no excess to compare
+        excess = ""
+    elif xs == xt:
+        excess = " at the same median excess"
+    else:
+        excess = (f" at a median excess {100 * abs(xs - xt):.1f} percentage points"
+                  f" {'higher' if xs > xt else 'lower'}")
+    return f"{said[0]}, and {said[1]}: SB3 lifted {lifted}{excess}."
+
+
+def _left_out_sentence(results: dict[str, Any]) -> str:
+    """Requested against scored, each excluded object with its reason, and methods_skipped."""
+    c = results["counts"]
+    excluded = c.get("excluded", [])
+    if not excluded:
+        text = f"All {c['requested']} requested objects were scored"
+    else:
+        text = (f"{c['scored']} of {c['requested']} requested objects were scored, and"
+                f" {len(excluded)} left out")
+        if len(excluded) <= _NAMED_EXCLUSIONS:
+            text += ": " + _and([f"`{e['object']}` ({e['shape']}, {e['reason']})"
+                                 for e in excluded])
+        else:
+            why = Counter(_reason_kind(e["reason"]) for e in excluded)
+            text += (" (" + ", ".join(f"{k}: {n}" for k, n in why.most_common())
+                     + "; the table below names each)")
+    skipped = results.get("methods_skipped") or {}
+    if not skipped:
+        return text + "; every method was run."
+    # A reason's own semicolon would read as this sentence's next clause.
+    return text + "; " + "; ".join(f"{m} was not run because {str(why).replace('; ', ': ')}"
+                                   for m, why in skipped.items()) + "."
+
+
+def _and(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
 def preamble_markdown(results: dict[str, Any]) -> list[str]:
@@ -192,7 +289,8 @@ def preamble_markdown(results: dict[str, Any]) -> list[str]:
 
 
 def _reason_kind(reason: str) -> str:
-    """A short name for an exclusion reason (the reasons of softgrasp.envs.rig.oracle and oracle_labels)."""
+    """A short name for an exclusion reason (the reasons of softgrasp.envs.rig.oracle and
+    oracle_labels)."""
     r = str(reason).lower()
     for needle, kind in (("probe", "probe failure"), ("oracle failed", "oracle error"),
                          ("diverged", "simulation diverged"),

@@ -133,7 +133,7 @@ def render_scene(client: BulletClient, view: SceneView, nodes_m: np.ndarray, lat
         strain = (node_strain(lattice, nodes_m)[idx] * w).sum(axis=1) / w.sum(axis=1)
         colour = strain_colours(strain, lattice.spec.strain_limit) * _shade(raw, body)
         frame[body] = np.round(colour).astype(np.uint8)
-    draw_overlays(frame, view, cam.project_plane)
+    draw_overlays(frame, view, cam.project_plane, lattice.spec.strain_limit)
     return frame, seg
 
 
