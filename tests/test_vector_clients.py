@@ -116,15 +116,22 @@ def test_every_id_runs_in_gymnasiums_vector_envs_with_one_type_per_info_key(env_
             assert_one_type_per_key(seen)
 
 
-@pytest.mark.parametrize("env_id", [softgrasp.envs.GRIP_ENV_ID, softgrasp.envs.GRIP_PARTICLES_ID])
-def test_gripforce_make_vec_sync_runs_300_random_steps(env_id):
-    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync",
-                       **({"backend": "particles"} if "Particles" not in env_id else {}))
+def _300_random_steps(env_id: str, **kwargs) -> None:
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync", **kwargs)
     vec.action_space.seed(0)
     vec.reset(seed=0)
     for _ in range(300):
         vec.step(vec.action_space.sample())
     vec.close()
+
+
+def test_gripforce_make_vec_sync_runs_300_random_steps():
+    _300_random_steps(softgrasp.envs.GRIP_PARTICLES_ID)
+
+
+@pytest.mark.slow
+def test_gripforce_v0_on_pybullet_make_vec_sync_runs_300_random_steps():
+    _300_random_steps(softgrasp.envs.GRIP_ENV_ID)
 
 
 @pytest.mark.slow
