@@ -118,7 +118,9 @@ def envs_table(speed: dict[str, Any]) -> str:
                       "steps/s: a CleanRL-style PPO client (Gymnasium's SyncVectorEnv of 2,"
                       " NEXT_STEP autoreset, SqueezeLift with `grasps_per_episode=16`),"
                       f" `{prov.get('command', 'python benchmarks/bench_ids.py --write')}` at"
-                      f" commit `{prov.get('commit', 'unknown')}` on a 2-core machine.",
+                      f" commit `{prov.get('commit', 'unknown')}`"
+                      + (" (with uncommitted changes)" if prov.get("dirty") else "")
+                      + " on a 2-core machine.",
                       f"<!-- /results:{ENVS} -->"])
 
 
