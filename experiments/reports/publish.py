@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from softgrasp.envs.util.files import atomic_write_text
-from softgrasp.registration import ID_TABLE
 from softgrasp.experiments.reports.report import methods_table_markdown
+from softgrasp.registration import ID_TABLE
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"

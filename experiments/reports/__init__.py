@@ -1,0 +1,1 @@
+"""Reports of a run: report.md, its figures, and the results blocks in docs/results.md."""
