@@ -3,6 +3,8 @@ extra ``mujoco``: ``.venv/bin/pip install -e '.[mujoco]'``; nothing else imports
 
     python benchmarks/bench_mujoco.py
 
+Without the extra it says so in one line and measures nothing.
+
 The object is a ``type="grid"`` flexcomp box of n x n x n vertices (n = 3 or 5), the
 same size and mass as the particle cube, with linear FEM elasticity (``<elasticity>``,
 Young's modulus E, Poisson ratio ``POISSON``) on the grid's tetrahedra. The palms are two
@@ -19,9 +21,13 @@ squeeze forces, so the two models' D can be compared like for like.
 
 from __future__ import annotations
 
+import argparse
 import math
+import sys
 import time
 from dataclasses import dataclass
+
+from optional_extras import missing_extra
 
 from softgrasp.envs.physics.base import lift_profile
 
@@ -201,7 +207,13 @@ def static_stiffness_n_per_m(n: int, young_pa: float) -> tuple[float, float]:
     return df / (faces[0] - faces[1]), df / (palms[0] - palms[1])
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
+    argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split())
+                            ).parse_args(argv)
+    why = missing_extra("mujoco", "mujoco", "bench_mujoco.py")
+    if why:
+        print(why, file=sys.stderr)
+        return 1
     from softgrasp.envs.model.lattice import discretize
     from softgrasp.envs.model.objects import ObjectSpec
     from softgrasp.envs.model.stiffness import static_stiffness_n_per_m as exact_d
@@ -220,7 +232,8 @@ def main() -> None:
               f" (E = {young:.0f} Pa); {steps_per_s(n, young):.0f} steps/s;"
               f" trial at 1 N: {trial.outcome}, risen {trial.risen_m * 1e3:.1f} mm,"
               f" {trial.wall_s:.2f} s wall, {trial.steps} steps")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -3,7 +3,8 @@
     python benchmarks/bench_ray.py [--config configs/quick.yaml] [--labels 12] [--repeats 3]
                                    [--noop-tasks 1000]
 
-Needs the [ray] extra. Labels: ``--labels`` objects of the config's training family (seed
+Needs the [ray] extra (but for ``--sb3``); without it the benchmark says so in one line and
+measures nothing. Labels: ``--labels`` objects of the config's training family (seed
 0), labelled with no cache (every label computed) by ``label_objects`` on 1 and 2 workers:
 the local executor (one worker: in this process; two: the spawn pool, its start included,
 as a user pays it) against a local Ray instance of as many CPUs (``ray.init`` timed apart;
@@ -34,8 +35,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import ray  # noqa: E402
-
+from benchmarks.optional_extras import missing_extra  # noqa: E402
 from softgrasp.envs.labels.executors import ExecutorSettings  # noqa: E402
 from softgrasp.envs.labels.oracle_labels import label_objects  # noqa: E402
 from softgrasp.envs.labels.parallel import map_jobs  # noqa: E402
@@ -59,6 +59,8 @@ def _timed(fn) -> float:
 def per_job_overhead(n: int, repeats: int, cpus: int) -> dict[str, float]:
     """Seconds per no-op job: Ray one job per task, Ray batched, the local pool."""
     jobs = list(range(n))
+    import ray
+
     ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
     map_jobs(noop, jobs[:2 * cpus], progress=False, executor=RAY, jobs_per_task=1)  # warm
     out = {
@@ -129,6 +131,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sb3-labels", type=int, default=24)
     ap.add_argument("--sb3-trials", type=int, default=300)
     args = ap.parse_args(argv)
+    why = None if args.sb3 else missing_extra("ray", "ray", "bench_ray.py but for --sb3")
+    if why:
+        print(why, file=sys.stderr)
+        return 1
     cfg = load_config(args.config)
     env_kwargs = cfg.env_kwargs()
     family = load_family(cfg.env.object_family)
@@ -143,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         label_objects(specs, env_kwargs, workers=workers, oracle_batch_size=cfg.oracle.batch_size,
                       oracle=cfg.oracle.settings, cache_dir=None, progress=False,
                       executor=executor)
+
+    import ray
 
     rows = []
     for workers in WORKERS:

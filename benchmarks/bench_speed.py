@@ -11,7 +11,9 @@ Rows (docs/speed.md explains each):
   (one thread), so other jobs on the machine count less; then B = 32 on two threads of
   one process against two processes of B = 16 (wall time, both cores);
 * grasp trials/s of the 27-particle cube: particles B = 1, B = 8 (one thread and two),
-  PyBullet, MuJoCo flexcomp (``benchmarks/bench_mujoco.py``), and the ratios to PyBullet;
+  PyBullet, MuJoCo flexcomp (``benchmarks/bench_mujoco.py``; without the ``mujoco`` extra
+  these rows are skipped, said on stderr at the start and in a row of the table), and the
+  ratios to PyBullet;
 * oracle labels/s (``min_grasp_force``, 27 and 125 particles, B = 1, serial and with a
   spare backend guessing the next trial on the other core; PyBullet 27 nodes);
 * the static stiffness D each model gives for the same nominal k (particles: the exact
@@ -45,6 +47,8 @@ import numpy as np
 # --compare measures as "before") and bench_mujoco beside us.
 SRC = os.environ.get("BENCH_SPEED_SRC") or str(Path(__file__).resolve().parents[1])
 sys.path[:0] = [SRC, str(Path(__file__).resolve().parent)]
+
+from optional_extras import missing_extra  # noqa: E402
 
 from softgrasp.envs.model.lattice import discretize  # noqa: E402
 from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
@@ -348,15 +352,22 @@ def main() -> None:
         print(json.dumps(MEASURES[args.measure][2](args)))
         return
     skip = set(filter(None, args.skip.split(",")))
+    if args.compare:
+        skip = {"springs", "trials", "env"}
     rows = ["| measure | value | target | note |", "|---|---|---|---|"]
+    # Said before any measurement: the MuJoCo rows come minutes into the trials.
+    why = None if args.no_mujoco or "trials" in skip else missing_extra(
+        "mujoco", "mujoco", "the MuJoCo flexcomp rows")
+    if why:
+        print(f"MuJoCo rows skipped: {why}", file=sys.stderr, flush=True)
+        rows.append(f"| MuJoCo flexcomp rows | skipped | | {why} |")
     print("\n".join(rows), flush=True)
     if args.compare:
         compare(rows, args.compare, args.rounds, args.episodes)
-        skip = {"springs", "trials", "env"}
     if "springs" not in skip:
         springs(rows, args.repeats)
     if "trials" not in skip:
-        trials_and_labels(rows, args.repeats, not args.no_mujoco)
+        trials_and_labels(rows, args.repeats, not args.no_mujoco and why is None)
     if "env" not in skip:
         env_rates(rows, args.episodes)
     if args.out:

@@ -22,8 +22,9 @@ from softgrasp.envs.rig.shake import ShakeResult
 from softgrasp.envs.rig.trial import GraspOutcome
 from softgrasp.envs.util.files import atomic_write_text
 
-SCHEMA_VERSION = 4
-"""4: the horizontal shake (``*_lateral_accel_held_m_s2``)."""
+SCHEMA_VERSION = 5
+"""4: the horizontal shake (``*_lateral_accel_held_m_s2``). 5: a diverged shake is its own
+result (``shake_diverged_rate``; its accelerations are left out of the shake medians)."""
 # |D error| thresholds whose exceedance shares results.json reports (the tail, not only p90).
 D_ERROR_THRESHOLDS = (0.10, 0.50)
 
@@ -32,11 +33,12 @@ METHOD_FIELDS = ("n", "success_rate", "success_ci95", "median_excess_force",
                  "crush_rate", "diverged_rate", "decision_time_s", "median_accel_held_m_s2",
                  "p10_accel_held_m_s2", "median_lateral_accel_held_m_s2",
                  "p10_lateral_accel_held_m_s2", "median_held_strain", "max_held_strain",
-                 "median_strain_energy_j")
-"""Keys of each ``methods[NAME]`` entry."""
+                 "median_strain_energy_j", "shake_diverged_rate")
+"""Keys of each ``methods[NAME]`` entry (a file of schema 4 or older has no
+``shake_diverged_rate``)."""
 
 RESULTS_SCHEMA: dict[str, str] = {
-    "schema_version": "int (4)",
+    "schema_version": f"int ({SCHEMA_VERSION})",
     "run": "str: the run directory, relative to the working directory",
     "objects": "str: the test family or objects file",
     "backend": "str: the physics backend of the probes and trials (evaluate.py --backend)",
@@ -132,6 +134,17 @@ def evidence(lab: OracleLabel) -> str:
     return "; ".join(parts)
 
 
+_METHOD_COLUMNS = ("command", "outcome", "steady_force_n", "held_strain", "accel_held_m_s2",
+                   "lateral_accel_held_m_s2", "strain_energy_j", "shake_diverged")
+"""per_object.csv's columns for each method, each prefixed with the method's name."""
+
+
+def _ladders_diverged(shake: ShakeResult) -> str:
+    """Which shake ladders diverged: "vertical", "lateral", both joined by "+", or ""."""
+    return "+".join(name for name, hit in (("vertical", shake.vertical_diverged),
+                                           ("lateral", shake.lateral_diverged)) if hit)
+
+
 def write_per_object(path: Path, labels: Sequence[OracleLabel], d_true: Sequence[float],
                      methods: Sequence[str], outcomes: Mapping[str, Sequence[GraspOutcome]],
                      outside: Sequence[bool],
@@ -148,9 +161,7 @@ def write_per_object(path: Path, labels: Sequence[OracleLabel], d_true: Sequence
             "weight_n", "measured_d_n_per_m", "true_d_n_per_m", "oracle_force_n",
             "crush_force_n", "measured_friction", "outside_hull"]
     for m in methods:
-        cols += [f"{m}_command", f"{m}_outcome", f"{m}_steady_force_n", f"{m}_held_strain",
-                 f"{m}_accel_held_m_s2", f"{m}_lateral_accel_held_m_s2",
-                 f"{m}_strain_energy_j"]
+        cols += [f"{m}_{c}" for c in _METHOD_COLUMNS]
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(cols)
@@ -177,9 +188,10 @@ def write_per_object(path: Path, labels: Sequence[OracleLabel], d_true: Sequence
                         "" if sh is None or not math.isfinite(sh.lateral_accel_held_m_s2)
                         else sh.lateral_accel_held_m_s2,
                         "" if sh is None or not math.isfinite(sh.strain_energy_j)
-                        else sh.strain_energy_j]
+                        else sh.strain_energy_j,
+                        "" if sh is None else _ladders_diverged(sh)]
             k += 1
         else:
-            row += [""] * (1 + 7 * len(methods))
+            row += [""] * (1 + len(_METHOD_COLUMNS) * len(methods))
         w.writerow(row)
     atomic_write_text(path, buf.getvalue())

@@ -132,24 +132,39 @@ def score(outcomes: Sequence[GraspOutcome], oracle_n: Sequence[float],
 
 def _damage(outcomes: Sequence[GraspOutcome], shakes: Sequence[ShakeResult] | None
             ) -> dict[str, float | None]:
-    """Shake and damage fields over the successful grasps (None: none, or no shake test)."""
+    """Shake and damage fields over the successful grasps (None: none, or no shake test).
+
+    A ladder that diverged measured where the simulation gave out, not where the grip did,
+    so its acceleration is left out of that ladder's median and p10 and counted instead in
+    ``shake_diverged_rate``, the share of successful grasps whose shake diverged."""
     keys = ("median_accel_held_m_s2", "p10_accel_held_m_s2", "median_lateral_accel_held_m_s2",
             "p10_lateral_accel_held_m_s2", "median_held_strain", "max_held_strain",
-            "median_strain_energy_j")
+            "median_strain_energy_j", "shake_diverged_rate")
     won = [i for i, o in enumerate(outcomes) if o.success]
     if shakes is None or not won:
         return dict.fromkeys(keys)
-    accel = np.array([shakes[i].accel_held_m_s2 for i in won])
+    accel = _held_levels([shakes[i] for i in won], "accel_held_m_s2", "vertical_diverged")
     strain = np.array([outcomes[i].held_strain for i in won])
     energy = np.array([shakes[i].strain_energy_j for i in won])
     finite = energy[np.isfinite(energy)]
-    lateral = np.array([shakes[i].lateral_accel_held_m_s2 for i in won])
-    lateral = lateral[np.isfinite(lateral)]  # NaN: a backend that does not carry
-    return dict(zip(keys, (float(np.median(accel)), float(np.percentile(accel, 10)),
-                           float(np.median(lateral)) if len(lateral) else None,
-                           float(np.percentile(lateral, 10)) if len(lateral) else None,
+    lateral = _held_levels([shakes[i] for i in won], "lateral_accel_held_m_s2",
+                           "lateral_diverged")
+    return dict(zip(keys, (_quantile(accel, 50), _quantile(accel, 10),
+                           _quantile(lateral, 50), _quantile(lateral, 10),
                            float(np.median(strain)), float(np.max(strain)),
-                           float(np.median(finite)) if len(finite) else None), strict=True))
+                           float(np.median(finite)) if len(finite) else None,
+                           sum(shakes[i].diverged for i in won) / len(won)), strict=True))
+
+
+def _held_levels(shakes: Sequence[ShakeResult], field: str, diverged: str) -> np.ndarray:
+    """One ladder's accelerations held, less the ladders that diverged and the NaNs of a
+    backend that does not carry."""
+    a = np.array([getattr(s, field) for s in shakes if not getattr(s, diverged)], dtype=float)
+    return a[np.isfinite(a)]
+
+
+def _quantile(values: np.ndarray, percent: float) -> float | None:
+    return float(np.percentile(values, percent)) if len(values) else None
 
 
 PREQUENTIAL = ("prequential: each test object is scored with the table as it stood before"

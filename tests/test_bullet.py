@@ -243,7 +243,25 @@ def test_settings_are_validated() -> None:
         BulletSettings(stability_margin=1.5)
     with pytest.raises(ValueError, match="max_node_speed_m_s"):
         BulletSettings(max_node_speed_m_s=0.0)
-    assert BulletSettings(force_filter_tau_s=0.0).force_filter_tau_s == 0.0  # 0 reads raw
+    with pytest.raises(ValueError, match="force_filter_tau_s"):
+        BulletSettings(force_filter_tau_s=-0.01)
+
+
+@pytest.mark.parametrize("tau_s", [0.0, BulletSettings().force_filter_tau_s])
+def test_force_filter_tau_zero_reads_the_raw_contact_force(tau_s: float) -> None:
+    # 0 is allowed and means no filter: the sensed force is the contact sum of each step.
+    with BulletBackend(BulletSettings(force_filter_tau_s=tau_s), record=True) as b:
+        b.reset(CUBE, discretize(CUBE, alpha_m=ALPHA_M))
+        b.open_palms(0.045)
+        b.squeeze_force(SQUEEZE_N, RAMP_S)
+        b.advance(0.2)
+        rec = b.records
+    raw, sensed = rec["palm_force_raw_n"], rec["palm_force_n"]
+    assert raw.max() > 0.5 * SQUEEZE_N  # the palms touched and pressed
+    if tau_s == 0.0:  # the filter's gain is 1: f + 1 (raw - f) is raw to the last ulp
+        np.testing.assert_allclose(sensed, raw, rtol=1e-14, atol=0.0)
+    else:  # the default filter lags the raw sum: the same test sees the difference
+        assert np.abs(sensed - raw).max() > 0.01 * SQUEEZE_N
 
 
 def test_commands_need_reset() -> None:

@@ -64,10 +64,18 @@ def test_tet_edges_are_the_links_bullet_loads(tmp_path, capfd: pytest.CaptureFix
     assert int(re.search(r"Links:\s*(\d+)", printed).group(1)) == len(tet_edges(lat))
 
 
-def test_bullet_squeezed_statically_reads_its_truth() -> None:
-    # The cell resting on the ground, squeezed in place and held 0.6 s: the secant F / x
-    # of the x faces matched the solve within 1.1% at 1, 2 and 4 N (the probe's ladder
-    # reads the slope instead, which Bullet's creep makes noisier).
+# Squeeze force (N) -> the relative tolerance on F / x against the solve. Measured with the
+# default settings (f = 0.25) after a 0.6 s hold: -13.4% at 1 N, -2.2% at 2 N, -2.1% at 4 N.
+# At 1 N the hold has not settled (-6.6% after 1.2 s), so that bound is looser, not tighter.
+SECANT_TOLERANCE = {1.0: 0.15, 2.0: 0.03, 4.0: 0.03}
+HOLD_S = 0.6
+
+
+@pytest.mark.parametrize("force", sorted(SECANT_TOLERANCE))
+def test_bullet_squeezed_statically_reads_its_truth(force: float) -> None:
+    # The cell resting on the ground, squeezed in place and held: the secant F / x of the
+    # x faces against the solve (the probe's ladder reads the slope instead, which Bullet's
+    # creep makes noisier).
     lat = discretize(CELL, alpha_m=CELL_ALPHA_M)
     settings = BulletSettings()
     with BulletBackend(settings) as b:
@@ -75,14 +83,13 @@ def test_bullet_squeezed_statically_reads_its_truth() -> None:
         x0 = b.positions_m()[0][:, 0]
         b.squeeze_gap(rest.bbox_max_m[0, 0] - rest.bbox_min_m[0, 0], 0.2)
         b.advance(0.05)
-        force = 2.0
         b.squeeze_force(force, 0.05)
-        b.advance(0.6)
+        b.advance(HOLD_S)
         x = b.positions_m()[0][:, 0]
     plus, minus = lat.faces_plus_x, lat.faces_minus_x
     squeeze = (x0[plus].mean() - x0[minus].mean()) - (x[plus].mean() - x[minus].mean())
     truth = bullet_static_stiffness_n_per_m(lat, settings.bending_fraction)
-    assert force / squeeze == pytest.approx(truth, rel=0.03)
+    assert force / squeeze == pytest.approx(truth, rel=SECANT_TOLERANCE[force])
 
 
 def test_rig_setup_truth_is_the_solve_with_its_settings() -> None:

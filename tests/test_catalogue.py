@@ -7,15 +7,20 @@ from softgrasp.envs.model.catalogue import ObjectCatalogue
 from softgrasp.envs.model.families import load_family
 
 CATALOGUES = ("household_train", "household_unseen")
+SEEDED_DRAWS = 20
 
 
 @pytest.mark.parametrize("name", CATALOGUES)
 def test_household_catalogue_draws_seeded_objects_in_its_ranges(name):
     cat = load_family(name)
     assert isinstance(cat, ObjectCatalogue) and len(cat.items) >= 5
-    a = [cat.sample(np.random.default_rng(3)) for _ in range(1)]
-    b = [cat.sample(np.random.default_rng(3)) for _ in range(1)]
-    assert a == b
+    # One generator per sequence, many draws: the same seed gives the same sequence, another
+    # seed another one, and the draws within a sequence differ.
+    a, b, c = ([cat.sample(rng) for _ in range(SEEDED_DRAWS)]
+               for rng in (np.random.default_rng(3), np.random.default_rng(3),
+                           np.random.default_rng(4)))
+    assert a == b and a != c
+    assert len({s.content_hash() for s in a}) == SEEDED_DRAWS
     rng = np.random.default_rng(0)
     specs = [cat.sample(rng) for _ in range(300)]
     mass = np.array([s.mass_kg for s in specs])

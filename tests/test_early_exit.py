@@ -37,8 +37,11 @@ def _forces(spec: ObjectSpec) -> list[float]:
     return [0.3 * fc, 0.9 * fc, 1.2 * fc, 2.0 * fc, 60.0]
 
 
-@pytest.mark.parametrize("spec", [CUBE, SPHERE], ids=["cube", "sphere"])
-def test_bullet_early_exit_changes_no_outcome(spec: ObjectSpec) -> None:
+@pytest.mark.parametrize(("spec", "outcomes"), [
+    (CUBE, {"dropped", "slipped", "success", "crushed"}),
+    (SPHERE, {"dropped", "success", "crushed"}),
+], ids=["cube", "sphere"])
+def test_bullet_early_exit_changes_no_outcome(spec: ObjectSpec, outcomes: set[str]) -> None:
     lat = discretize(spec, alpha_m=ALPHA_M)
     kinds, early_ends = set(), 0
     with BulletBackend() as be:
@@ -48,8 +51,9 @@ def test_bullet_early_exit_changes_no_outcome(spec: ObjectSpec) -> None:
             assert _same(early, full), (force, early, full)
             kinds.add(early.outcome)
             early_ends += early.sim_time_s < 0.9 * FULL_TRIAL_SIM_S
-    assert {"dropped", "success"} <= kinds
-    assert early_ends >= 1  # a drop decided before the hold's end
+    # The outcomes these forces give (no divergence: none of them blows up).
+    assert kinds == outcomes
+    assert early_ends >= 2  # a drop and a crush decided before the hold's end
 
 
 def test_particle_batch_early_exit_changes_no_outcome() -> None:

@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from softgrasp.envs.model.families import load_family
+from softgrasp.envs.model.lattice import discretize
 from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.model.stiffness import static_stiffness_n_per_m
 from softgrasp.envs.physics import ragged
 from softgrasp.envs.physics.particles.backend import ParticleBackend
 from softgrasp.envs.rig.damping_probe import DampingProbeSettings, measure_damping
@@ -45,6 +47,26 @@ def test_probe_reproduces_the_recorded_step_by_step_values(spec):
     got = (res.damping_n_s_per_m, res.stderr_n_s_per_m, res.model_r_squared,
            res.stiffness_n_per_m, res.probe_time_s)
     assert [float(v).hex() for v in got] == list(RECORDED[spec])
+
+
+@pytest.mark.parametrize("spec", [DAMPED, UNDAMPED])
+def test_the_recorded_values_are_the_objects_physics(spec):
+    # Beside the bits, a derivation that does not come from the code: the probe reads the
+    # lattice's damping D mu / k (envs/rig/damping_probe.py) within the 10% that
+    # tests/test_damping_probe.py allows, or no measurable damping when mu = 0; its
+    # stiffness is the lattice's exact static D within 10%, on a fit that explains the force.
+    damping, stderr, r_squared, stiffness, probe_s = (float.fromhex(v) for v in RECORDED[spec])
+    lat = discretize(spec)
+    d = static_stiffness_n_per_m(lat)
+    truth = d * spec.spring_damping_n_s_per_m / spec.spring_stiffness_n_per_m
+    if truth > 0.0:
+        assert damping == pytest.approx(truth, rel=0.10)
+        assert stderr < 0.01 * truth
+    else:
+        assert abs(damping) < DampingProbeSettings().zero_tolerance_n_s_per_m
+    assert stiffness == pytest.approx(d, rel=0.10)
+    assert r_squared > 0.9999
+    assert 0.0 < probe_s < 1.5
 
 
 @pytest.mark.parametrize(("batch", "damping"), [

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 import softgrasp.envs
-from softgrasp.envs.grip_force import DYNAMIC_NAMES, GripForceEnv
+from softgrasp.envs.grip_force import ACTION_MODES, DYNAMIC_NAMES, GripForceEnv
 from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.physics import SimulationDiverged
+from softgrasp.envs.rig import trial as trial_module
 from softgrasp.envs.rig.grip_schedule import GripSchedule
 from softgrasp.envs.rig.trial import OUTCOMES
 
@@ -167,13 +168,69 @@ def test_documented_arguments_are_the_constructor_and_attributes():
     env.close()
 
 
-def test_documented_reward_terms_and_version_history():
+def test_documented_reward_terms_are_the_ones_set():
     terms = re.findall(r"^\s*\| ``(reward_\w+)`` \|", _table("Rewards"), flags=re.M)
     env = quick_env()
     env.reset(seed=0)
     info = env.step(np.array([0.0], dtype=np.float32))[-1]
     assert set(terms) == {k for k in info if k.startswith("reward_")}
-    assert "* v0: initial version." in _table("Version History")
+    env.close()
+
+
+def test_documented_action_space_is_the_env_and_its_scaling():
+    table = _table("Action Space")
+    env = quick_env()
+    low, high, size, dtype = re.search(r"``Box\((-?\d+), (-?\d+), \((\d+),\), (\w+)\)``",
+                                       table).groups()
+    assert env.action_space == gym.spaces.Box(float(low), float(high), (int(size),),
+                                              np.dtype(dtype))
+    lo, hi = re.search(r"^\s*\| 0 \| .* \| (-?\d+) \| (-?\d+) \| N \|\s*$", table,
+                       flags=re.M).groups()
+    assert (lo, hi) == (low, high)
+    modes = re.findall(r'``(?:action_mode=)?"(\w+)"``', table)
+    assert tuple(modes) == ACTION_MODES
+    params = inspect.signature(GripForceEnv.__init__).parameters
+    assert {"max_force_n", "max_delta_n"} <= set(re.findall(r"``(max_\w+)``", table)) <= set(params)
+    # Absolute: the set-point in [0, max_force_n], -1 and +1 its ends.
+    for action, command in ((float(lo), 0.0), (float(hi), env.max_force_n)):
+        env.reset(seed=0)
+        info = env.step(np.array([action], dtype=np.float32))[-1]
+        assert info["command_n"] == pytest.approx(command, abs=1e-12)
+    env.close()
+
+
+def test_documented_episode_end_names_the_outcomes_in_their_order():
+    text = " ".join(_table("Episode End").split())
+    # "uses v0's classes and order (...): crushed (...), dropped (...), slipped (...), success."
+    listed = re.findall(r"(?:^|[:,] )(crushed|dropped|slipped|success)\b",
+                        text.split("classes and order", 1)[1])
+    # trial.py's table of outcomes is in the order they are judged.
+    judged = re.findall(r"^\| ``(\w+)`` \|", trial_module.__doc__, flags=re.M)
+    assert set(judged) == set(OUTCOMES)
+    assert tuple(listed) == tuple(o for o in judged if o != "diverged")
+    for phrase in ("``terminated`` when the object is lost", "crushed, or the simulation diverged",
+                   "``truncated`` at the end of the schedule"):
+        assert phrase in text, phrase
+    # What those phrases promise is run by test_enough_force_holds_to_the_end_and_no_force_drops
+    # (truncated with success, terminated when dropped) and by
+    # test_divergence_ends_the_episode_with_the_error_and_finite_obs.
+
+
+def test_documented_version_history_is_what_the_env_does():
+    history = " ".join(_table("Version History").split())
+    entries = re.findall(r"\* (v\d+)[:,]", history)
+    assert entries and set(entries) == {softgrasp.envs.GRIP_ENV_ID.rsplit("-", 1)[1]}
+    # softgrasp 0.2's fix: the render modes, and max_episode_steps at the default schedule's.
+    assert '``render_mode`` "rgb_array" and "human"' in history
+    assert GripForceEnv.metadata["render_modes"] == ["rgb_array", "human"]
+    steps = int(re.search(r"``max_episode_steps`` \((\d+): the default schedule's", history)[1])
+    assert gym.spec(softgrasp.envs.GRIP_ENV_ID).max_episode_steps == steps
+    assert steps == GripSchedule().total_steps
+    # ... and info["metrics"] a dict on every step, final False until the end.
+    env = quick_env()
+    rows = run_episode(env, -0.2)[1:]
+    assert all(isinstance(r[-1]["metrics"], dict) for r in rows)
+    assert [r[-1]["metrics"]["final"] for r in rows] == [False] * (len(rows) - 1) + [True]
     env.close()
 
 

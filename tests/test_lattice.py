@@ -167,10 +167,27 @@ def test_tetrahedra_fill_the_lattice(shape, size):
         assert vol.sum() / 6.0 == pytest.approx(np.prod(size), rel=1e-9)
 
 
+def _winding_number(point: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> float:
+    """The mesh's solid angle at ``point`` over 4 pi (1 inside, 0 outside; Van Oosterom and
+    Strackee's triangle formula): an inside test that shares nothing with trimesh's rays."""
+    a, b, c = (vertices[faces[:, i]] - point for i in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    dots = (np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la
+            + np.einsum("ij,ij->i", c, a) * lb)
+    return float(2.0 * np.arctan2(det, la * lb * lc + dots).sum() / (4.0 * math.pi))
+
+
 def test_mesh_shape_discretizes():
     s = make("mesh", (0.05, 0.05, 0.06), mesh_path=str(OBJECTS_DIR / "meshes" / "pear.obj"))
     lat = discretize(s, alpha_m=0.006)
-    assert 200 < lat.num_particles < 800
+    mesh = s.mesh()
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    # Every grid point the winding number puts inside is a particle, unless the rigidity
+    # rule dropped it (none on this pear).
+    inside = brute_force_count(lambda x, y, z: _winding_number(np.array([x, y, z]), v, f) > 0.5,
+                               s.size_m, 0.006)
+    assert lat.num_particles + lat.dropped_particles == inside
     assert lat.points[:, 2].min() == 0.0
 
 

@@ -20,6 +20,13 @@ permanent slide, not the elastic sway) and still follows the palms vertically.
 Both show what a margin over F* buys. A backend without ``set_inertial_load`` gets no
 horizontal test (NaN).
 
+**A ladder that diverges.** A ``SimulationDiverged`` in a stroke ends that ladder, and its
+result says so (``vertical_diverged``, ``lateral_diverged``, with the message in ``error``):
+the acceleration held is then the level reached before the blow-up, not the level at which
+the grip gave way, and the scoring keeps the two apart. In a batch the backend raises for
+the whole pass, so every copy still held when it raised is flagged; a copy that had already
+lost its grip keeps its result, which the divergence did not change.
+
 The damage proxy of the same grasp: its peak squeeze strain while held (the trial's
 ``held_strain``) and the elastic energy stored in the lattice springs at the end of the hold,
 sum of k (|x_i - x_j| - l_0)² / 2 (J).
@@ -88,6 +95,28 @@ class ShakeResult:
     """Elastic energy in the lattice springs at the end of the hold, J (NaN: unknown)."""
     lateral_accel_held_m_s2: float = math.nan
     """Largest peak horizontal acceleration held (0: not held; NaN: not tested)."""
+    vertical_diverged: bool = False
+    """The vertical ladder ended in a divergence while this grasp still held:
+    ``accel_held_m_s2`` is the level it reached, not the level it lost its grip at."""
+    lateral_diverged: bool = False
+    """The same for the horizontal ladder and ``lateral_accel_held_m_s2``."""
+    error: str | None = None
+    """The divergence message of the ladder that diverged (the vertical's if both did)."""
+
+    @property
+    def diverged(self) -> bool:
+        """Either ladder diverged: the shake did not find where this grasp lets go."""
+        return self.vertical_diverged or self.lateral_diverged
+
+
+@dataclass
+class _Ladder:
+    """One ladder's outcome per copy: the level held, and which copies it left held when
+    the simulation diverged (none when it ran to its end)."""
+
+    best_m_s2: np.ndarray
+    diverged: np.ndarray
+    error: str | None = None
 
 
 def _trail_m(backend: GraspBackend) -> np.ndarray:
@@ -100,8 +129,8 @@ def _mean_y_m(backend: GraspBackend) -> np.ndarray:
 
 
 def _vertical_ladder(backend: GraspBackend, held: np.ndarray, trial: TrialSettings,
-                     cfg: ShakeSettings) -> np.ndarray:
-    best = np.zeros(backend.batch_size)
+                     cfg: ShakeSettings) -> _Ladder:
+    out = _Ladder(np.zeros(backend.batch_size), np.zeros(backend.batch_size, dtype=bool))
     ref = _trail_m(backend)
     base_z = backend.sensors().lift_z_m
     try:
@@ -113,15 +142,15 @@ def _vertical_ladder(backend: GraspBackend, held: np.ndarray, trial: TrialSettin
                 backend.lift_to(target, cfg.stroke_s)
                 backend.advance(cfg.stroke_s)
                 held &= _trail_m(backend) - ref <= trial.slip_tolerance_m
-            best = np.where(held, accel, best)
-    except SimulationDiverged:
-        pass  # a diverged stroke ends the ladder: each copy keeps the level it last held
-    return best
+            out.best_m_s2 = np.where(held, accel, out.best_m_s2)
+    except SimulationDiverged as exc:
+        out.diverged, out.error = held.copy(), str(exc)
+    return out
 
 
 def _lateral_ladder(backend: CarryBackend, held: np.ndarray, trial: TrialSettings,
-                    cfg: ShakeSettings) -> np.ndarray:
-    best = np.zeros(backend.batch_size)
+                    cfg: ShakeSettings) -> _Ladder:
+    out = _Ladder(np.zeros(backend.batch_size), np.zeros(backend.batch_size, dtype=bool))
     ref, y0 = _trail_m(backend), _mean_y_m(backend)
     chunks = max(1, round(2.0 * cfg.stroke_s / cfg.lateral_chunk_s))
     phase = np.pi * (np.arange(chunks) + 0.5) / chunks  # chunk midpoints of one period
@@ -136,12 +165,12 @@ def _lateral_ladder(backend: CarryBackend, held: np.ndarray, trial: TrialSetting
             backend.advance(cfg.stroke_s)
             held &= np.abs(_mean_y_m(backend) - y0) <= trial.slip_tolerance_m
             held &= _trail_m(backend) - ref <= trial.slip_tolerance_m
-            best = np.where(held, accel, best)
-    except SimulationDiverged:
-        pass
+            out.best_m_s2 = np.where(held, accel, out.best_m_s2)
+    except SimulationDiverged as exc:
+        out.diverged, out.error = held.copy(), str(exc)
     finally:
         backend.set_inertial_load(0.0, 1.0)
-    return best
+    return out
 
 
 def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | np.ndarray,
@@ -162,12 +191,21 @@ def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | 
         np.full(b, math.nan))
     held = np.array([o.success for o in outcomes])
     vertical = _vertical_ladder(backend, held.copy(), trial, cfg)
-    lateral = np.full(b, math.nan)
+    # NaN: no horizontal test; zeros: a grasp that did not hold holds no acceleration.
+    lateral = _Ladder(np.full(b, math.nan), np.zeros(b, dtype=bool))
     if cfg.lateral and isinstance(backend, CarryBackend):
-        lateral = np.zeros(b)  # a grasp that did not hold holds no acceleration
+        lateral.best_m_s2 = np.zeros(b)
         if held.any():
             again = grasp_trial(backend, spec, command, control_mode, trial, lattice)
             lateral = _lateral_ladder(backend, held & np.array([o.success for o in again]),
                                       trial, cfg)
-    return outcomes, [ShakeResult(float(a), float(e), float(h))
-                      for a, e, h in zip(vertical, energy, lateral, strict=True)]
+            # The same grasp made again can itself diverge: that too is no grip lost.
+            redo = held & np.array([o.diverged for o in again])
+            if redo.any():
+                lateral.diverged |= redo
+                lateral.error = lateral.error or again[int(np.argmax(redo))].error
+    return outcomes, [
+        ShakeResult(float(a), float(e), float(h), bool(dv), bool(dl),
+                    vertical.error if dv else lateral.error if dl else None)
+        for a, e, h, dv, dl in zip(vertical.best_m_s2, energy, lateral.best_m_s2,
+                                   vertical.diverged, lateral.diverged, strict=True)]

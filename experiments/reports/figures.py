@@ -1,8 +1,8 @@
 """The evaluation report's figures (matplotlib), each with the caption report.md prints.
 
 Every ``*_figure`` function returns the figure, unsaved, so that a test can inspect its
-axes; :func:`softgrasp.experiments.reports.report.save_figure` writes it. The captions are here, next to what
-they describe, so that a changed plot and its caption change together.
+axes; :func:`softgrasp.experiments.reports.report.save_figure` writes it. The captions are
+here, next to what they describe, so that a changed plot and its caption change together.
 """
 
 from __future__ import annotations

@@ -21,6 +21,7 @@ from softgrasp.envs.labels.oracle_labels import OracleLabel
 from softgrasp.envs.rig.trial import GraspOutcome
 from softgrasp.envs.util.files import atomic_write_bytes, atomic_write_text
 from softgrasp.experiments.reports import figures
+from softgrasp.experiments.reports.shake_figure import shake_divergence_markdown
 from softgrasp.experiments.scoring import METHODS
 
 _DPI = 110
@@ -137,7 +138,7 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
           "*Table. One row per method over the scored test objects; success with its Wilson"
           " 95% interval, excess F/F* − 1 over the successes, failure rates by kind and the"
           " median decision time (see the glossary).*", "",
-          *probe_markdown(results), ""]
+          *shake_divergence_markdown(results), *probe_markdown(results), ""]
     for k, (title, name, caption, extra) in enumerate(made, 1):
         md += [f"## Figure {k}. {title}", "", f"![Figure {k}]({name})", "",
                f"*Figure {k}. {caption}*", ""]

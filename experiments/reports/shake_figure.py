@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -22,9 +23,11 @@ SHAKE_CAPTION = (
     " a = sqrt(((1 + e)(g + a_lift))² - g²), as friction then carries m sqrt(g² + a²). A"
     " grasp at F* holds little more than the lift; a margin buys robustness roughly in"
     " proportion to it, and more sideways than up and down. The ladder stops at its top"
-    " (dotted): a grasp there held everything tested.")
+    " (dotted): a grasp there held everything tested. A grey cross is a grasp whose ladder"
+    " diverged: the level the simulation reached, not where the grip gave way.")
 
-_AXES = (("vertical", "accel_held_m_s2"), ("horizontal", "lateral_accel_held_m_s2"))
+_AXES = (("vertical", "accel_held_m_s2", "vertical_diverged"),
+         ("horizontal", "lateral_accel_held_m_s2", "lateral_diverged"))
 
 
 def _bound_m_s2(axis: str, excess_pct: np.ndarray, lift_accel_m_s2: float,
@@ -43,8 +46,8 @@ def shake_figure(outcomes: dict[str, list[GraspOutcome]],
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(12.0, 5.0), sharey=True)
     f_star = np.asarray(oracle_n, dtype=float)
-    for ax, (axis, field) in zip(axes, _AXES, strict=True):
-        xs_all = []
+    for ax, (axis, field, diverged) in zip(axes, _AXES, strict=True):
+        xs_all, lost = [], ([], [])
         for k, m in enumerate(n for n in METHODS if n in shakes):
             won = [i for i, o in enumerate(outcomes[m]) if o.success
                    and np.isfinite(getattr(shakes[m][i], field))]
@@ -52,8 +55,14 @@ def shake_figure(outcomes: dict[str, list[GraspOutcome]],
                 continue
             x = np.array([100 * (squeeze_force_n(outcomes[m][i]) / f_star[i] - 1) for i in won])
             y = np.array([getattr(shakes[m][i], field) for i in won])
+            cut = np.array([getattr(shakes[m][i], diverged) for i in won])
             xs_all += list(x)
-            ax.plot(x, y, _MARKERS.get(m, "o"), ms=4, color=f"C{k}", alpha=0.7, label=m)
+            lost[0].extend(x[cut])
+            lost[1].extend(y[cut])
+            ax.plot(x[~cut], y[~cut], _MARKERS.get(m, "o"), ms=4, color=f"C{k}", alpha=0.7,
+                    label=m)
+        if lost[0]:
+            ax.plot(*lost, "x", ms=6, color="0.5", label="shake diverged (level reached)")
         if xs_all:
             e = np.linspace(min(min(xs_all), 0.0), max(xs_all), 200)
             bound = _bound_m_s2(axis, e, lift_accel_m_s2, gravity_m_s2)
@@ -73,3 +82,23 @@ def shake_figure(outcomes: dict[str, list[GraspOutcome]],
     axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.suptitle("shake test: acceleration held against the margin over F*")
     return fig
+
+
+def shake_divergence_markdown(results: dict[str, Any]) -> list[str]:
+    """report.md's line on the shake tests that diverged (``shake_diverged_rate``): which
+    methods, of how many successful grasps; none for results written before the field."""
+    rates = {m: r["shake_diverged_rate"] for m, r in results["methods"].items()
+             if r.get("shake_diverged_rate") is not None}
+    if not rates:
+        return []
+    hit = {m: rate for m, rate in rates.items() if rate > 0}
+    if not hit:
+        return ["No shake test diverged: every acceleration held above is where a grip gave"
+                " way or the ladder's top.", ""]
+    counts = []
+    for m, rate in hit.items():
+        won = round(results["methods"][m]["success_rate"] * results["methods"][m]["n"])
+        counts.append(f"{m} {round(rate * won)} of {won}")
+    return ["Shake tests that diverged, by method (of its successful grasps): "
+            + ", ".join(counts) + ". Their accelerations are left out of the shake columns;"
+            " per_object.csv gives the level each reached and which ladder diverged.", ""]
