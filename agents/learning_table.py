@@ -37,6 +37,16 @@ UNITS = {"force_n": "N", "palm_travel_m": "m", "weight_n": "N", "basis_n": "N (W
          "keys": "the observation's own units (see key_names)"}
 _TINY = 1e-12
 _D_KEY = "deformability_n_per_m"
+_ENTRY_RANGE = Bounds(0.0, math.inf, True, False)
+
+
+def _check_entry(names: Sequence[str], obs: np.ndarray, force_n: float, what: str) -> None:
+    """No negative or non-finite force, D or weight reaches a table: refuse it, named."""
+    check_range(f"{what}: force_n", force_n, Bounds(0.0, math.inf, False, False))
+    for name in (_D_KEY, "weight_n"):
+        if name in names:
+            check_range(f"{what}: {name}", float(obs[list(names).index(name)]),
+                        Bounds(0.0, math.inf, False, False))
 
 
 @dataclass(frozen=True)
@@ -138,6 +148,8 @@ class LearningTable:
         if not good:
             raise ValueError("no feasible oracle label to build a learning table from")
         obs = np.stack([lab.observation for lab in good]).astype(float)
+        for lab, o in zip(good, obs, strict=True):
+            _check_entry(table.observation_names, o, lab.force_n, f"label of {lab.spec}")
         logs = table._log_keys(obs)
         table._mean = logs.mean(axis=0)
         std = logs.std(axis=0)
@@ -350,6 +362,11 @@ class LearningTable:
             table.basis_n = np.asarray([e.get("basis_n", e["weight_n"]) for e in entries],
                                        dtype=float)
             table.source = [str(e["source"]) for e in entries]
+            for i, e in enumerate(entries):
+                for name in ("value", "lower", "force_n", "palm_travel_m", "weight_n"):
+                    check_range(f"entries[{i}].{name}", e.get(name, 0.0), _ENTRY_RANGE)
+            if not np.all(np.isfinite(table.keys)):
+                raise ValueError("entries' keys are not all finite")
         except (KeyError, TypeError) as exc:
             raise ValueError(f"learning table {path} is missing or mistypes {exc}") from exc
         except ValueError as exc:

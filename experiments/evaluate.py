@@ -56,6 +56,7 @@ from softgrasp.experiments.results import (
     probe_error_summary,
     write_per_object,
 )
+from softgrasp.experiments.run_lock import hold
 from softgrasp.experiments.scoring import (
     METHODS,
     PREQUENTIAL,
@@ -144,6 +145,12 @@ def test_objects(source: str, n: int, seed: int) -> list:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     setup_logging()
+    # One report per --out at a time (experiments/run_lock.py).
+    with checked("evaluate.py", args.debug, lambda: hold(args.out)):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     progress = not args.no_progress
     t_start = time.perf_counter()
 

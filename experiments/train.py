@@ -44,6 +44,7 @@ from softgrasp.experiments.config import TrainConfig, load_config, shipped_confi
 from softgrasp.experiments.methods import SUPERVISED_FILE
 from softgrasp.experiments.provenance import PROVENANCE_FILE, provenance
 from softgrasp.experiments.reports.train_figures import plot_learning_curves
+from softgrasp.experiments.run_lock import LOCK_NAME, hold
 
 AGENTS = ("table", "supervised", "sb3")
 # Share of the labels held out to draw the table's learning curve (never used to build it).
@@ -90,7 +91,7 @@ def prepare(args: argparse.Namespace) -> tuple[tuple[str, ...], TrainConfig, dic
         raise UsageError(f"--out {run} is a file, not a run directory")
     saved = run / "config.yaml"
     if not args.resume:
-        if run.exists() and any(run.iterdir()):
+        if run.exists() and any(p.name != LOCK_NAME for p in run.iterdir()):
             raise UsageError(f"{run} already holds a run: pass --resume to continue it, or a"
                              " new --out")
         return agents, load_config(args.config or DEFAULT_CONFIG, args.overrides), {}
@@ -135,6 +136,12 @@ def table_learning_curve(labels: list[OracleLabel], names: tuple[str, ...],
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     setup_logging()
+    # One run per --out at a time (experiments/run_lock.py), held before any check of it.
+    with checked("train.py", args.debug, lambda: hold(args.out)):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     agents, cfg, state = checked("train.py", args.debug, lambda: prepare(args))
     executor = checked("train.py", args.debug,
                        lambda: start_executor(executor_settings(args), args.workers))

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from softgrasp.envs.labels.executors import LOCAL, ExecutorSettings
+from softgrasp.envs.labels.label_cache import CACHE_SCHEMA, check_label, read_entry, write_entry
 from softgrasp.envs.labels.parallel import (
     JobBar,
     map_jobs,
@@ -35,7 +36,6 @@ from softgrasp.envs.physics.ragged import lockstep_map
 from softgrasp.envs.rig.oracle import OracleResult, OracleSettings, coulomb_force_n, palm_travel_m
 from softgrasp.envs.rig.setup import RigSetup
 from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
-from softgrasp.envs.util.files import atomic_write_json
 
 LABEL_REVISION = 4
 """Bumped whenever the trial's or the oracle's logic changes what a label holds (2: outcomes
@@ -122,9 +122,9 @@ def label_cache_key(spec: ObjectSpec, env_kwargs: dict[str, Any], rig: RigSetup,
     process, and workers must agree. ``rig_key``: ``rig.cache_key()`` when already known
     (it builds a backend to ask)."""
     env_part = {k: repr(v) for k, v in sorted(env_kwargs.items()) if k not in _KEY_IGNORES}
-    text = json.dumps([LABEL_REVISION, spec.content_hash(), rig_key or rig.cache_key(),
-                       env_part, repr(rig.trial), repr(rig.probe), repr(oracle),
-                       int(batch_size)], sort_keys=True)
+    text = json.dumps([LABEL_REVISION, CACHE_SCHEMA, spec.content_hash(),
+                       rig_key or rig.cache_key(), env_part, repr(rig.trial),
+                       repr(rig.probe), repr(oracle), int(batch_size)], sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -152,15 +152,27 @@ def label_one(job: LabelJob) -> OracleLabel:
     """
     env = SqueezeLiftEnv(**job.env_kwargs)
     try:
+        names = env.observation_names
         cache = _cache_path(job, env.rig_setup)
-        if cache is not None and cache.is_file():
-            return OracleLabel.from_dict(json.loads(cache.read_text()))
+        cached = None if cache is None else read_entry(cache, OracleLabel.from_dict,
+                                                       job.spec.to_dict(), names)
+        if cached is not None:
+            return cached
         label, cacheable = _probe_and_search(env, job)
     finally:
         env.close()
     if cacheable and cache is not None:
-        atomic_write_json(cache, label.to_dict(), indent=None)
+        _store(cache, label, names)
     return label
+
+
+def _store(path: Path, label: OracleLabel, observation_names: Sequence[str]) -> None:
+    """Cache a fresh label; one that no cached label could be (a range broken) is not."""
+    try:
+        check_label(label, observation_names)
+    except (TypeError, ValueError):
+        return
+    write_entry(path, label.to_dict())
 
 
 def _travel_label(spec: ObjectSpec, obs: np.ndarray, res: OracleResult,
@@ -298,7 +310,7 @@ def label_objects(
     """
     ctx = _LabelContext(dict(env_kwargs), oracle_batch_size, oracle or OracleSettings())
     env = SqueezeLiftEnv(**env_kwargs)  # builds no physics: the rig setup and the spaces
-    rig, obs_shape = env.rig_setup, env.observation_space.shape
+    rig, obs_shape, names = env.rig_setup, env.observation_space.shape, env.observation_names
     env.close()
     paths: list[Path | None] = [None] * len(specs)
     if cache_dir is not None:
@@ -306,8 +318,8 @@ def label_objects(
         paths = [_cache_path(LabelJob(s, ctx.env_kwargs, ctx.oracle_batch_size, ctx.oracle,
                                       str(cache_dir)), rig, rig_key) for s in specs]
     labels: list[OracleLabel | None] = [
-        OracleLabel.from_dict(json.loads(p.read_text())) if p is not None and p.is_file()
-        else None for p in paths]
+        None if p is None else read_entry(p, OracleLabel.from_dict, s.to_dict(), names)
+        for p, s in zip(paths, specs, strict=True)]
     todo = [i for i, lab in enumerate(labels) if lab is None]
 
     def store(k: int, result: tuple[OracleLabel, bool]) -> None:
@@ -315,7 +327,7 @@ def label_objects(
         labels[todo[k]] = label
         path = paths[todo[k]]
         if cacheable and path is not None:
-            atomic_write_json(path, label.to_dict(), indent=None)
+            _store(path, label, names)
 
     def lost(spec: ObjectSpec, exc: BaseException) -> tuple[OracleLabel, bool]:
         why = f"the worker failed: {type(exc).__name__}: {str(exc).strip()[:_REASON_CHARS]}"

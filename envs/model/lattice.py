@@ -9,8 +9,8 @@ one particle of nominal mass m_p per lattice cell, so alpha = (m_p / rho)^(1/3) 
 rho = mass / volume. alpha is then clamped: at most ``size / (min_layers - 1)`` along the
 smallest extent and shrunk by 10% steps until the lattice keeps ``min_layers`` distinct
 coordinates along every axis (curved shapes lose outer layers to the inside test) and at
-least ``min_particles`` particles, then
-raised until the particle count fits ``max_particles`` (the node budget of the backends).
+least ``min_particles`` particles, then raised until the particle count fits ``max_particles``
+(the node budget of the backends), which bounds the grid before it is built (lattice_budget.py).
 Points the springs cannot hold rigidly (a cone's tip) are left out, and recorded in
 ``Lattice.dropped_points`` / ``dropped_reasons``: see ``envs/model/lattice_rigidity.py``.
 
@@ -30,6 +30,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from softgrasp.envs.model import lattice_budget as budget
 from softgrasp.envs.model.lattice_rigidity import REASONS, dropped_note, held_particles
 from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.util.validation import Bounds, check_range
@@ -48,8 +49,6 @@ _DROPPED_FRACTION_RANGE = Bounds(0.0, 1.0, True, False)
 # Explicit integration of a mass-spring network is only trusted well below the period
 # T0 = sqrt(m/k) (the paper's dt << T0); dt <= T0/10 (docs/measurements.md, 'Design notes').
 EXPLICIT_DT_FRACTION = 0.1
-# Lattice points on the surface count as inside: the tolerance absorbs rounding only.
-_BOUNDARY_TOL = 1e-7
 _BUDGET_GROWTH = 1.01
 _LAYER_SHRINK = 0.9
 
@@ -255,23 +254,17 @@ def _orient(points: np.ndarray, tet: np.ndarray) -> np.ndarray:
 
 def _grid_points(spec: ObjectSpec, alpha_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Lattice points inside the shape: the paper's psi_ijk, centred on the object."""
-    size = np.asarray(spec.size_m)
-    counts = np.floor(size / alpha_m * (1 + _BOUNDARY_TOL) + _BOUNDARY_TOL).astype(int) + 1
+    counts = budget.grid_counts(spec.size_m, alpha_m)
     axes = [(np.arange(n) - (n - 1) / 2.0) * alpha_m for n in counts]
     idx = np.stack(np.meshgrid(*(np.arange(n) for n in counts), indexing="ij"), -1).reshape(-1, 3)
     pts = np.stack([axes[a][idx[:, a]] for a in range(3)], axis=1)
-    inside = spec.contains(pts, tol_m=_BOUNDARY_TOL * alpha_m)
+    inside = spec.contains(pts, tol_m=budget.BOUNDARY_TOL * alpha_m)
     return pts[inside], idx[inside]
 
 
 def _layers(idx: np.ndarray) -> int:
     """Fewest distinct lattice coordinates along any axis."""
     return min(len(np.unique(idx[:, a])) for a in range(3)) if len(idx) else 0
-
-
-def _density_alpha(spec: ObjectSpec, particle_mass_kg: float, min_layers: int) -> float:
-    alpha = (particle_mass_kg / spec.density_kg_per_m3()) ** (1.0 / 3.0)
-    return min(alpha, min(spec.size_m) / (min_layers - 1))
 
 
 class _Grid(NamedTuple):
@@ -289,8 +282,12 @@ class _Grid(NamedTuple):
         return len(self.dropped_reasons) / max(len(self.pts) + len(self.dropped_reasons), 1)
 
 
-def _held(pts: np.ndarray, idx: np.ndarray, spring_sets: tuple[str, ...]) -> _Grid:
-    """Grid points (``_grid_points``) and their springs, less those the springs cannot hold."""
+def _held(pts: np.ndarray, idx: np.ndarray, spring_sets: tuple[str, ...],
+          count_only_above: float = math.inf) -> _Grid:
+    """Grid points (``_grid_points``) and their springs, less those the springs cannot hold;
+    only the points when there are more than ``count_only_above`` (the budget loop's case)."""
+    if len(pts) > count_only_above:
+        return _Grid(pts, idx, np.zeros((0, 2), np.int64), np.zeros(0, np.int8), False, pts[:0], ())
     springs, sets = _springs(idx, spring_sets)
     connected = len(pts) > 0 and _components(len(pts), springs) == 1
     none = np.zeros((0, 3))
@@ -358,6 +355,7 @@ def discretize(
     if alpha_m is not None:
         if not (isinstance(alpha_m, (int, float)) and math.isfinite(alpha_m) and alpha_m > 0):
             raise ValueError(f"alpha_m={alpha_m!r} must be a positive finite length in metres")
+        budget.refuse_grid(spec.shape, spec.size_m, alpha_m, spec.volume_m3(), max_particles)
         pts, idx = _grid_points(spec, alpha_m)
         if len(pts) > max_particles:
             raise ValueError(
@@ -366,27 +364,29 @@ def discretize(
             )
         g = _held(pts, idx, spring_sets)
     else:
-        check = particle_mass_kg
-        if not (math.isfinite(check) and check > 0):
-            raise ValueError(f"particle_mass_kg={check!r} must be positive and finite")
-        alpha_m = _density_alpha(spec, particle_mass_kg, min_layers)
-        g = _held(*_grid_points(spec, alpha_m), spring_sets)
+        if not (math.isfinite(particle_mass_kg) and particle_mass_kg > 0):
+            raise ValueError(f"particle_mass_kg={particle_mass_kg!r} must be positive and finite")
+        alpha_m = budget.coarsen_to_fit(
+            spec.size_m, budget.density_alpha(spec, particle_mass_kg, min_layers), max_particles)
+        far = budget.COUNT_ONLY_FACTOR * max_particles
+        g = _held(*_grid_points(spec, alpha_m), spring_sets, far)
         # Curved shapes can lose their outer layers to the inside test, thin features their
         # rigidity: refine until every axis keeps min_layers (the squeeze axis needs
         # particles between its two faces) and the lattice holds together.
         while not _enough(g, min_layers, min_particles, max_dropped_fraction) and (
             len(g.pts) + len(g.dropped_reasons) <= max_particles
-        ):
+        ) and budget.fits(spec.size_m, alpha_m * _LAYER_SHRINK, max_particles):
             alpha_m *= _LAYER_SHRINK
-            g = _held(*_grid_points(spec, alpha_m), spring_sets)
+            g = _held(*_grid_points(spec, alpha_m), spring_sets, far)
         while len(g.pts) > max_particles:
             alpha_m *= max((len(g.pts) / max_particles) ** (1.0 / 3.0), _BUDGET_GROWTH)
-            g = _held(*_grid_points(spec, alpha_m), spring_sets)
+            g = _held(*_grid_points(spec, alpha_m), spring_sets, far)
         if _layers(g.idx) < min_layers or len(g.pts) < min(min_particles, max_particles):
             raise ValueError(
                 f"a {spec.shape} of size {spec.size_m} needs more than max_particles="
-                f"{max_particles} particles for {min_layers} layers along every axis; raise"
-                " max_particles or lower min_layers"
+                f"{max_particles} particles for {min_layers} layers along every axis"
+                f" ({budget.layers_note(spec, min_layers)}); raise max_particles or lower"
+                " min_layers"
             )
     return _build(spec, alpha_m, g)
 

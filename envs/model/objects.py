@@ -12,7 +12,6 @@ long axis of cylinders and capsules lies along y (perpendicular to both).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import json
 import math
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from softgrasp.envs.model import meshes
 from softgrasp.envs.util.validation import NON_NEGATIVE, POSITIVE, Bounds, check_range
 
 SHAPES = ("box", "sphere", "ellipsoid", "cylinder", "capsule", "mesh")
@@ -35,28 +35,11 @@ _FRICTION_RANGE = Bounds(0.0, 2.0, False, True)
 _STRAIN_LIMIT_RANGE = Bounds(0.0, 0.5, False, True)
 # Shapes whose extents are tied: the symmetric axes must agree to this relative tolerance.
 _EXTENT_RTOL = 1e-9
-
-
-@functools.lru_cache(maxsize=32)
-def _load_mesh_cached(path: str, mtime_ns: int):  # noqa: ARG001 - mtime keys the cache
-    import trimesh
-
-    mesh = trimesh.load(path, force="mesh")
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"mesh_path={path!r} holds no triangle mesh that trimesh can read")
-    return mesh
-
-
-def _load_raw_mesh(path: str):
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"mesh_path={path!r} does not exist or is not a file")
-    try:
-        return _load_mesh_cached(str(p.resolve()), p.stat().st_mtime_ns)
-    except ValueError:
-        raise
-    except Exception as exc:  # trimesh raises many types for a bad file
-        raise ValueError(f"mesh_path={path!r} could not be read as a mesh: {exc}") from exc
+# What a graspable object between two palms can be (water is 1000 kg/m3, osmium 22,600; a
+# sesame seed is a few mm, the rig's palms open to well under a metre). ``allow_implausible``
+# lifts both for the unusual; the lattice budget still bounds what is built.
+PLAUSIBLE_DENSITY = Bounds(1.0, 20_000.0)
+PLAUSIBLE_EXTENT = Bounds(0.005, 0.5)
 
 
 @dataclass(frozen=True)
@@ -76,6 +59,9 @@ class ObjectSpec:
     friction: float = 0.5
     strain_limit: float = 0.15
     mesh_path: str | None = None
+    allow_implausible: bool = False
+    """Accept a density outside ``PLAUSIBLE_DENSITY`` (kg/m3) or an extent outside
+    ``PLAUSIBLE_EXTENT`` (m). Written out only when True, so it changes no content hash."""
 
     def __post_init__(self) -> None:
         if self.shape not in SHAPES:
@@ -95,13 +81,30 @@ class ObjectSpec:
         if self.shape == "mesh":
             if not self.mesh_path:
                 raise ValueError("mesh_path=None: shape='mesh' needs a path to a mesh file")
-            if not _load_raw_mesh(self.mesh_path).is_watertight:
-                raise ValueError(
-                    f"mesh_path={self.mesh_path!r} is not watertight; inside tests need a closed"
-                    " surface (repair it, e.g. trimesh.repair.fill_holes)"
-                )
+            meshes.check_closed(self.mesh_path)
         elif self.mesh_path is not None:
             raise ValueError(f"mesh_path={self.mesh_path!r} is only allowed with shape='mesh'")
+        if not isinstance(self.allow_implausible, bool):
+            raise ValueError(f"allow_implausible={self.allow_implausible!r} must be true or false")
+
+    def check_plausible(self) -> ObjectSpec:
+        """This spec, or ``ValueError`` when its density or an extent is implausible (see
+        ``PLAUSIBLE_DENSITY`` and ``PLAUSIBLE_EXTENT``) and ``allow_implausible`` is False.
+        Every spec read (``from_dict``: objects files, caches) or drawn from a family is
+        checked; the constructor is the programmatic API and leaves it to its caller."""
+        if self.allow_implausible:
+            return self
+        override = "; set allow_implausible=True to use it anyway"
+        for axis, extent in zip("xyz", self.size_m, strict=True):
+            if not PLAUSIBLE_EXTENT.low <= extent <= PLAUSIBLE_EXTENT.high:
+                raise ValueError(f"size_m[{axis}]={extent!r} m is outside the plausible range"
+                                 f" {PLAUSIBLE_EXTENT.text()} m{override}")
+        rho = self.density_kg_per_m3()
+        if not PLAUSIBLE_DENSITY.low <= rho <= PLAUSIBLE_DENSITY.high:
+            raise ValueError(f"density {rho:.4g} kg/m3 (mass_kg={self.mass_kg!r} over"
+                             f" {self.volume_m3():.4g} m3) is outside the plausible range"
+                             f" {PLAUSIBLE_DENSITY.text()} kg/m3{override}")
+        return self
 
     def _check_extents(self) -> None:
         x, y, z = self.size_m
@@ -125,7 +128,7 @@ class ObjectSpec:
         """The mesh of a ``shape='mesh'`` spec, scaled to ``size_m`` and centred at 0."""
         import trimesh
 
-        raw = _load_raw_mesh(str(self.mesh_path))
+        raw = meshes.load(str(self.mesh_path))
         mesh = raw.copy()
         lo, hi = mesh.bounds
         mesh.apply_translation(-(lo + hi) / 2.0)
@@ -143,7 +146,8 @@ class ObjectSpec:
             return math.pi * r * r * y
         if self.shape == "capsule":
             return math.pi * r * r * (y - 2 * r) + 4.0 / 3.0 * math.pi * r**3
-        return float(abs(self.mesh().volume))
+        fill = meshes.union_fill(str(self.mesh_path))
+        return float(abs(self.mesh().volume)) if fill is None else fill * x * y * z
 
     def density_kg_per_m3(self) -> float:
         return self.mass_kg / self.volume_m3()
@@ -164,12 +168,14 @@ class ObjectSpec:
             core = max(h[1] - r, 0.0)
             dy = np.clip(np.abs(p[:, 1]) - core, 0.0, None)
             return p[:, 0] ** 2 + p[:, 2] ** 2 + dy**2 <= r * r
-        return self.mesh().contains(p)
+        return meshes.contains(self.mesh(), p)
 
     # -- identity -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["size_m"] = list(self.size_m)
+        if not self.allow_implausible:
+            del d["allow_implausible"]
         return d
 
     @classmethod
@@ -181,7 +187,7 @@ class ObjectSpec:
         values = dict(data)
         if "size_m" in values and isinstance(values["size_m"], list):
             values["size_m"] = tuple(values["size_m"])
-        return cls(**values)
+        return cls(**values).check_plausible()
 
     def content_hash(self) -> str:
         """A stable hex digest of every field (and the mesh file's bytes, not its path)."""
@@ -270,6 +276,8 @@ class ObjectFamily:
     nominal_friction: float | None = None
     """The friction documented for the family (what a robot is told): baselines that
     assume a coefficient use it. None: the middle of the ``friction`` range."""
+    allow_implausible: bool = False
+    """Passed to every spec drawn (``ObjectSpec.allow_implausible``)."""
 
     def __post_init__(self) -> None:
         if not self.shapes:
@@ -307,8 +315,9 @@ class ObjectFamily:
         for key in _DRAWN_FIELDS:
             if key in data:
                 kwargs[key] = Range.parse(key, data[key])
-        if "nominal_friction" in data:
-            kwargs["nominal_friction"] = data["nominal_friction"]
+        for key in ("nominal_friction", "allow_implausible"):
+            if key in data:
+                kwargs[key] = data[key]
         paths = data.get("mesh_paths", ())
         base = base_dir or OBJECTS_DIR
         kwargs["mesh_paths"] = tuple(
@@ -340,4 +349,5 @@ class ObjectFamily:
             friction=self.friction.sample(rng),
             strain_limit=self.strain_limit.sample(rng),
             mesh_path=mesh_path,
-        )
+            allow_implausible=self.allow_implausible,
+        ).check_plausible()
