@@ -7,7 +7,7 @@ autoreset and the generic wrappers, PPO updates included, at each id's defaults
 (SqueezeLift with ``grasps_per_episode`` 16, the setting its docstring gives such clients).
 A figure counts every env step, reset steps included, over the whole run. ``--write``
 stores the table in docs/env_speed.json, from which
-``python -m softgrasp.experiments.reports.publish`` fills the README's environment table.
+``python -m softgrasp.experiments.reporting.publish`` fills the README's environment table.
 """
 
 from __future__ import annotations

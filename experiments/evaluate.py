@@ -46,9 +46,9 @@ from softgrasp.experiments.cli import (
 from softgrasp.experiments.config import TrainConfig, load_config, on_backend, trained_backend
 from softgrasp.experiments.methods import SUPERVISED_FILE, build_methods
 from softgrasp.experiments.provenance import PROVENANCE_FILE, provenance
-from softgrasp.experiments.reports.report import print_summary, save_figure, write_report
-from softgrasp.experiments.reports.shake_figure import SHAKE_CAPTION, shake_figure
-from softgrasp.experiments.reports.train_figures import plot_dependence
+from softgrasp.experiments.reporting.report import print_summary, save_figure, write_report
+from softgrasp.experiments.reporting.shake_figure import SHAKE_CAPTION, shake_figure
+from softgrasp.experiments.reporting.train_figures import plot_dependence
 from softgrasp.experiments.results import (
     SCHEMA_VERSION,
     friction_error_summary,

@@ -43,7 +43,7 @@ from softgrasp.experiments.cli import (
 from softgrasp.experiments.config import TrainConfig, load_config, shipped_configs, to_dict
 from softgrasp.experiments.methods import SUPERVISED_FILE
 from softgrasp.experiments.provenance import PROVENANCE_FILE, provenance
-from softgrasp.experiments.reports.train_figures import plot_learning_curves
+from softgrasp.experiments.reporting.train_figures import plot_learning_curves
 from softgrasp.experiments.run_lock import LOCK_NAME, hold
 
 AGENTS = ("table", "supervised", "sb3")

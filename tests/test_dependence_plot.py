@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 
 from softgrasp.envs.labels.oracle_labels import OracleLabel  # noqa: E402
 from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
-from softgrasp.experiments.reports.train_figures import (  # noqa: E402
+from softgrasp.experiments.reporting.train_figures import (  # noqa: E402
     DEPENDENCE_FILE,
     dependence_figure,
     plot_dependence,

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from softgrasp.experiments.reports.publish import (
+from softgrasp.experiments.reporting.publish import (
     README,
     RESULTS_DIR,
     RESULTS_MD,
@@ -23,10 +23,10 @@ def test_every_results_block_matches_its_results_file():
     assert files, "docs/results holds no results file"
     text = RESULTS_MD.read_text()
     assert render(text, files) == text, (
-        "stale: run python -m softgrasp.experiments.reports.publish")
+        "stale: run python -m softgrasp.experiments.reporting.publish")
     readme = README.read_text()
     assert render_readme(readme, files) == readme, (
-        "stale README headline: run python -m softgrasp.experiments.reports.publish")
+        "stale README headline: run python -m softgrasp.experiments.reporting.publish")
 
 
 def test_the_headline_has_a_row_per_track_from_its_file():

@@ -15,15 +15,15 @@ matplotlib.use("Agg")
 from softgrasp.envs.labels.oracle_labels import OracleLabel  # noqa: E402
 from softgrasp.envs.model.objects import ObjectSpec  # noqa: E402
 from softgrasp.envs.rig.trial import GraspOutcome  # noqa: E402
-from softgrasp.experiments.reports import figures  # noqa: E402
-from softgrasp.experiments.reports.report import (  # noqa: E402
+from softgrasp.experiments.reporting import figures  # noqa: E402
+from softgrasp.experiments.reporting.report import (  # noqa: E402
     METHOD_GLOSSARY,
     METRIC_GLOSSARY,
     methods_table_markdown,
     print_summary,
     write_report,
 )
-from softgrasp.experiments.reports.train_figures import plot_learning_curves  # noqa: E402
+from softgrasp.experiments.reporting.train_figures import plot_learning_curves  # noqa: E402
 from softgrasp.experiments.results import object_counts, probe_error_summary  # noqa: E402
 from softgrasp.experiments.scoring import METHODS, PREQUENTIAL, score  # noqa: E402
 
@@ -262,7 +262,7 @@ def test_learning_curves_have_one_labelled_axis_per_quantity(tmp_path):
             for n in (2, 5, 10)]
     path = plot_learning_curves(tmp_path, rows, csv)
     assert path == tmp_path / "learning_curve.png" and path.is_file()
-    from softgrasp.experiments.reports.train_figures import (
+    from softgrasp.experiments.reporting.train_figures import (
         learning_curves_figure,
         read_sb3_progress,
     )
@@ -293,7 +293,7 @@ def test_a_log_axis_narrower_than_a_decade_gets_few_plain_ticks():
 
 
 def test_objects_without_a_true_d_are_named(fake):
-    from softgrasp.experiments.reports.report import probe_markdown
+    from softgrasp.experiments.reporting.report import probe_markdown
 
     results = {**fake[0], "probe": {**fake[0]["probe"], "no_truth": [
         {"object": "abc", "shape": "mesh", "reason": "ValueError: open mesh"}]}}
@@ -341,7 +341,7 @@ def test_report_opens_with_three_sentences_from_the_results(fake, report):
 
 
 def test_headline_says_when_sb3_is_missing_and_why(fake):
-    from softgrasp.experiments.reports.report import headline_markdown
+    from softgrasp.experiments.reporting.report import headline_markdown
 
     results = fake[0]
     why = "runs/quick holds no sb3_model.zip (trained with --agents table)"
@@ -364,7 +364,7 @@ def test_headline_says_when_sb3_is_missing_and_why(fake):
 
 
 def test_headline_survives_no_methods_and_no_exclusions(fake):
-    from softgrasp.experiments.reports.report import headline_markdown
+    from softgrasp.experiments.reporting.report import headline_markdown
 
     counts = {"requested": 3, "scored": 3, "infeasible": 0, "probe_failed": 0, "excluded": []}
     (text,) = headline_markdown({**fake[0], "counts": counts, "methods": {},
@@ -375,7 +375,7 @@ def test_headline_survives_no_methods_and_no_exclusions(fake):
 
 
 def test_headline_counts_many_exclusions_by_reason(fake):
-    from softgrasp.experiments.reports.report import headline_markdown
+    from softgrasp.experiments.reporting.report import headline_markdown
 
     many = [{"object": f"obj{i}", "shape": "sphere",
              "reason": "no force up to 30 N lifted it" if i % 3 else "the probe failed: diverged"}

@@ -13,7 +13,7 @@ from softgrasp.envs.physics.particles.backend import ParticleBackend
 from softgrasp.envs.rig.oracle import coulomb_force_n
 from softgrasp.envs.rig.setup import RigSetup
 from softgrasp.envs.rig.shake import ShakeSettings, shake_after_trial
-from softgrasp.experiments.reports.shake_figure import shake_divergence_markdown, shake_figure
+from softgrasp.experiments.reporting.shake_figure import shake_divergence_markdown, shake_figure
 from softgrasp.experiments.scoring import score
 
 SPEC = ObjectSpec("box", (0.05, 0.05, 0.05), 0.15, 500.0, 0.05, friction=0.6)

@@ -27,7 +27,7 @@ print("ids", ids, "outcome", info["outcome"], "version", softgrasp.__version__)
 """
 
 
-# What a checkout holds besides its source (at its top: experiments/reports is source).
+# What a checkout holds besides its source (at its top: experiments/reporting is source).
 _CLUTTER = {".venv", ".git", "runs", "reports", "results", "build", "dist"}
 
 

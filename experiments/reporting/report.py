@@ -3,7 +3,7 @@
 report.md explains itself: a headline (the best method, the learning table against SB3, what
 was left out), a preamble (what was run, on which objects, which were left out and why), a
 glossary of the methods and metrics, the methods table, and each figure
-(:mod:`softgrasp.experiments.reports.figures`) with a caption saying what it shows and how to
+(:mod:`softgrasp.experiments.reporting.figures`) with a caption saying what it shows and how to
 read it. Paths are relative: figures by file name, next to report.md; the run as results.json
 gives it.
 """
@@ -20,8 +20,8 @@ from typing import Any
 from softgrasp.envs.labels.oracle_labels import OracleLabel
 from softgrasp.envs.rig.trial import GraspOutcome
 from softgrasp.envs.util.files import atomic_write_bytes, atomic_write_text
-from softgrasp.experiments.reports import figures
-from softgrasp.experiments.reports.shake_figure import shake_divergence_markdown
+from softgrasp.experiments.reporting import figures
+from softgrasp.experiments.reporting.shake_figure import shake_divergence_markdown
 from softgrasp.experiments.scoring import METHODS
 
 _DPI = 110

@@ -1,7 +1,7 @@
 """Published results tables, generated from results files: never typed by hand.
 
-    python -m softgrasp.experiments.reports.publish [docs/results/quick.json ...]  # rewrite
-    python -m softgrasp.experiments.reports.publish --check                    # exit 1 if stale
+    python -m softgrasp.experiments.reporting.publish [docs/results/quick.json ...]  # rewrite
+    python -m softgrasp.experiments.reporting.publish --check                    # exit 1 if stale
 
 Each results file (a copy of an evaluate.py ``results.json``) fills the block of
 docs/results.md between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->``, NAME being
@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from softgrasp.envs.util.files import atomic_write_text
-from softgrasp.experiments.reports.report import methods_table_markdown
+from softgrasp.experiments.reporting.report import methods_table_markdown
 from softgrasp.registration import ID_TABLE
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         for path in stale:
             print(f"{path.relative_to(ROOT)}: results blocks are stale: run"
-                  " python -m softgrasp.experiments.reports.publish")
+                  " python -m softgrasp.experiments.reporting.publish")
         return 1 if stale else 0
     print(f"{len(files)} results block(s) from {[str(f) for f in files]}; rewritten:"
           f" {[str(p.relative_to(ROOT)) for p in stale] or 'none (all current)'}")

@@ -22,7 +22,7 @@ import numpy as np
 
 from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible
 from softgrasp.envs.util.validation import check_choice
-from softgrasp.experiments.reports.report import save_figure
+from softgrasp.experiments.reporting.report import save_figure
 
 LEARNING_CURVE_FILE = "learning_curve.png"
 _CAPTION = (

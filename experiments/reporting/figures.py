@@ -1,7 +1,7 @@
 """The evaluation report's figures (matplotlib), each with the caption report.md prints.
 
 Every ``*_figure`` function returns the figure, unsaved, so that a test can inspect its
-axes; :func:`softgrasp.experiments.reports.report.save_figure` writes it. The captions are
+axes; :func:`softgrasp.experiments.reporting.report.save_figure` writes it. The captions are
 here, next to what they describe, so that a changed plot and its caption change together.
 """
 

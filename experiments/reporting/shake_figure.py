@@ -9,7 +9,7 @@ import numpy as np
 
 from softgrasp.envs.rig.shake import ShakeResult, ShakeSettings
 from softgrasp.envs.rig.trial import GraspOutcome
-from softgrasp.experiments.reports.figures import _MARKERS, _plt
+from softgrasp.experiments.reporting.figures import _MARKERS, _plt
 from softgrasp.experiments.scoring import METHODS, squeeze_force_n
 
 SHAKE_CAPTION = (
