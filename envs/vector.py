@@ -74,6 +74,18 @@ def make_vector_env(num_envs: int = 1, *, asynchronous: bool = False, native: bo
     return cls([one] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
 
 
+def with_replayed_envs(vec: Any, results: list[list[tuple]], method: Callable[[], Any]) -> Any:
+    """``method()`` with ``vec.envs`` (a Gymnasium or SB3 vector env's sub-envs) standing in
+    for replays of ``results``, the calls a lockstep pass already made; the real sub-envs
+    are back afterwards."""
+    real = vec.envs
+    vec.envs = [_Replay(env, res) for env, res in zip(real, results, strict=True)]
+    try:
+        return method()
+    finally:
+        vec.envs = real
+
+
 class _Replay:
     """Stands in for one sub-env while ``SyncVectorEnv`` assembles a step: hands back the
     results its env already produced in the lockstep pass, in the order asked."""
@@ -114,12 +126,7 @@ class LockstepVectorEnv(SyncVectorEnv):
         return out
 
     def _with_replay(self, results: list[list[tuple]], method: Callable[[], Any]) -> Any:
-        real = self.envs
-        self.envs = [_Replay(env, res) for env, res in zip(real, results, strict=True)]
-        try:
-            return method()
-        finally:
-            self.envs = real
+        return with_replayed_envs(self, results, method)
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:

@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from softgrasp.envs.physics.ragged import lockstep_map
-from softgrasp.envs.vector import _Replay
+from softgrasp.envs.vector import with_replayed_envs
 
 
 class LockstepVecEnv(DummyVecEnv):
@@ -25,12 +25,7 @@ class LockstepVecEnv(DummyVecEnv):
 
     def _with_replay(self, calls: list, method: Any) -> Any:
         results = lockstep_map(lambda call: call(), calls, width=max(len(calls), 1))
-        real = self.envs
-        self.envs = [_Replay(env, res) for env, res in zip(real, results, strict=True)]
-        try:
-            return method()
-        finally:
-            self.envs = real
+        return with_replayed_envs(self, results, method)
 
     def step_wait(self) -> VecEnvStepReturn:
         def call(i: int):
