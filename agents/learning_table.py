@@ -166,6 +166,11 @@ class LearningTable:
     def _normalize(self, obs: np.ndarray) -> np.ndarray:
         return (self._log_keys(obs) - self._mean) / self._std
 
+    def normalized_keys(self, observation: np.ndarray) -> np.ndarray:
+        """The query's keys as the table compares them: log, standardized by the training
+        entries (a calibration's neighbourhoods are measured here)."""
+        return self._normalize(self._check_obs(observation))[0]
+
     def _basis(self, obs: np.ndarray) -> float:
         """What a stored ratio is of: W, or W / μ̂ with ``friction_ratio`` (N)."""
         w = float(obs[self._weight_idx])

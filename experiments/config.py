@@ -18,6 +18,7 @@ from typing import Any
 
 import yaml
 
+from softgrasp.agents.calibration import CalibrationSettings
 from softgrasp.agents.learning_table import LearningTable, TableSettings
 from softgrasp.agents.sb3.settings import SB3Settings
 from softgrasp.envs.model.objects import CONFIG_DIR
@@ -80,6 +81,11 @@ class EvalConfig:
     """Friction the Coulomb baseline assumes."""
     seed: int = 1
     """Seed of the test objects (differs from training's)."""
+    calibrated: bool = True
+    """Score the calibrated learners beside the fixed-margin ones (their margins, the
+    reliability diagram and the online rows: softgrasp.agents.calibration)."""
+    calibration: CalibrationSettings = field(default_factory=CalibrationSettings)
+    """How the calibrated learners' margins are fitted and adapted."""
 
 
 @dataclass(frozen=True)

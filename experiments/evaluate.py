@@ -35,6 +35,7 @@ from softgrasp.envs.rig.setup import RigSetup
 from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
 from softgrasp.envs.util.files import atomic_write_json, read_json
 from softgrasp.envs.util.yaml_io import load_yaml
+from softgrasp.experiments import calibrated
 from softgrasp.experiments.cli import (
     UsageError,
     add_debug_flag,
@@ -238,8 +239,37 @@ def _run(args: argparse.Namespace) -> int:
     outside = [table.retrieve(lab.observation).outside_hull for lab in labels]
     d_idx = table.observation_names.index("deformability_n_per_m")
 
+    # -- the calibrated learners: each margin from held-out training labels -----------------
+    cal, why = None, ""
+    if cfg.evaluate.calibrated:
+        cal_settings = cfg.evaluate.calibration
+        holdout = []
+        if sb3 is not None and cal_settings.holdout_objects:
+            holdout = label_objects(
+                calibrated.holdout_specs(cal_settings, load_family(cfg.env.object_family),
+                                         cfg.seed),
+                env_kwargs, workers=args.workers, oracle_batch_size=cfg.oracle.batch_size,
+                oracle=cfg.oracle.settings, cache_dir=cache_dir(args), progress=progress,
+                desc="held-out training-family objects: oracle F*", executor=executor)
+        try:
+            cal = calibrated.prepare(cal_settings, table, train_labels, labels,
+                                     cfg.env.control_mode == "displacement", command_max,
+                                     supervised, sb3, holdout, cfg.env.object_family)
+            commands.update(cal.commands)
+            times.update(cal.times)
+        except calibrated.TooFewLabels as exc:
+            why = str(exc)
+    else:
+        why = "evaluate.calibrated is false in the run's config"
+    for base_name, rows in calibrated.ROWS.items():
+        if cal is None or base_name not in {c.name for c in cal.learners}:
+            reason = why if cal is None else f"the run holds no {base_name} learner"
+            skipped.update(dict.fromkeys(rows, reason))
+    if cal is None:
+        LOG.warning("calibrated learners not evaluated: %s", why)
+
     # -- a real grasp trial with every command (one batched pass per object) ----------------
-    names = list(deciders)
+    names = list(commands)
     jobs = [TrialJob(lab.spec, tuple(commands[m][i] for m in names), rig, cfg.env.control_mode)
             for i, lab in enumerate(labels)]
     trials = run_trials(jobs, workers=args.workers, progress=progress, executor=executor)
@@ -257,10 +287,23 @@ def _run(args: argparse.Namespace) -> int:
     else:
         skipped["table_recursive"] = ("the recursion refines the stored force; in"
                                       " displacement control it would have to refine travel")
+    if cal is not None:  # online coverage on the test stream, prequential as the recursion
+        online, online_times, states = calibrated.online_stream(
+            cal.learners, cal.base, cal.difficulty, labels, rig, cfg.evaluate.calibration.alpha,
+            command_max, cfg.env.control_mode, progress)
+        for base_name, got in online.items():
+            outcomes[calibrated.ROWS[base_name][1]] = got
+            times[calibrated.ROWS[base_name][1]] = online_times[base_name]
 
     # -- scores and the probe's D error (every probed object, scored or not) ----------------
     methods = {m: score(outcomes[m], oracle, times[m], shakes.get(m))
                for m in METHODS if m in outcomes}
+    calibration = None
+    if cal is not None:
+        calibration = calibrated.summary(cal, states)
+        calibration["reliability"] = calibrated.reliability(
+            cal, labels, rig, cfg.env.control_mode, command_max, methods, args.workers,
+            progress, executor)
     truth, no_truth = ground_truths(rig, [lab for lab in requested if lab.probe_ok])
     probed = [lab for lab in requested if lab.spec.content_hash() in truth]
     d_true = [truth.get(lab.spec.content_hash(), math.nan) for lab in requested]
@@ -278,6 +321,7 @@ def _run(args: argparse.Namespace) -> int:
                                         [truth[lab.spec.content_hash()] for lab in probed]),
                   "no_truth": no_truth, "friction": _friction_errors(requested, table)},
         "table_recursive_scoring": PREQUENTIAL,
+        "calibration": calibration,
         "refinement_curve": curve,
         "control_mode": cfg.env.control_mode,
         "baselines": methods_.baselines,

@@ -23,11 +23,12 @@ from softgrasp.envs.rig.shake import ShakeResult
 from softgrasp.envs.rig.trial import GraspOutcome
 from softgrasp.envs.util.files import atomic_write_text
 
-SCHEMA_VERSION = 6
+SCHEMA_VERSION = 7
 """4: the horizontal shake (``*_lateral_accel_held_m_s2``). 5: a diverged shake is its own
 result (``shake_diverged_rate``; its accelerations are left out of the shake medians).
 6: ``counts.refused``, the objects-file entries that are no usable object (each excluded
-with its reason, its ``object`` the entry's place, e.g. ``objects[3]``)."""
+with its reason, its ``object`` the entry's place, e.g. ``objects[3]``). 7: the calibrated
+learners (``calibration``, the ``*_calibrated`` and ``*_online`` methods)."""
 # |D error| thresholds whose exceedance shares results.json reports (the tail, not only p90).
 D_ERROR_THRESHOLDS = (0.10, 0.50)
 
@@ -56,7 +57,14 @@ RESULTS_SCHEMA: dict[str, str] = {
              " share_abs_d_error_above_10pct, share_abs_d_error_above_50pct,"
              " no_truth: [{object, shape, reason}], friction: {n, median_abs_error,"
              " p90_abs_error, max_abs_error, share_abs_error_above_10pct} | null}",
-    "table_recursive_scoring": "str: how table_recursive was scored",
+    "table_recursive_scoring": "str: how table_recursive (and each *_online row) was scored",
+    "calibration": "{alpha, settings, rows: {LEARNER: [calibrated row, online row]},"
+                   " learners: {LEARNER: {calibration_set, method, n, location,"
+                   " sigma_weights, crush_side, crush_labels, cv_success, cv_median_excess,"
+                   " cv, rate, rate_streams, rate_chosen_on, window_too_narrow,"
+                   " online_final_alpha, online_final_crush_alpha}}, reliability: {levels,"
+                   " learners: {LEARNER: {n, success_rate, median_excess_force, crush_rate}}}}"
+                   " | null (evaluate.calibrated off, or too few training labels)",
     "refinement_curve": "[{round, ...the method fields...}]",
     "baselines": "{nominal_friction, weight_ratio_f_over_w | weight_ratio_x_over_w and"
                  " travel_factor (displacement)}",

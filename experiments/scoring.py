@@ -28,8 +28,9 @@ from softgrasp.envs.rig.trial import GraspOutcome
 Z_95 = 1.959963984540054  # two-sided 95% normal quantile
 # A lost worker's error text kept in a trial's error (Ray's tracebacks run long).
 _REASON_CHARS = 300
-METHODS = ("table_nearest", "table_interpolated", "table_recursive", "sb3", "sb3_warm_start",
-           "supervised",
+METHODS = ("table_nearest", "table_interpolated", "table_recursive", "table_calibrated",
+           "table_online", "sb3", "sb3_warm_start", "sb3_calibrated", "sb3_online",
+           "supervised", "supervised_calibrated", "supervised_online",
            "coulomb_baseline", "coulomb_probed", "weight_ratio", "fos_baseline", "max_force")
 
 

@@ -22,7 +22,8 @@ trial: {squeeze_settle_s: 0.1, lift_duration_s: 0.3, hold_s: 0.1}
 oracle: {batch_size: 8, settings: {tol: 0.05}}
 sb3: {total_timesteps: 16, n_envs: 1, pretrain_epochs: 20, batch_size: 8, prefill: labels,
       critic_pretrain_steps: 50}
-evaluate: {objects: unseen_paper, n_objects: 4, refine_rounds: 1}
+evaluate: {objects: unseen_paper, n_objects: 4, refine_rounds: 1,
+           calibration: {folds: 3, levels: [0.8, 0.95], holdout_objects: 6}}
 """
 
 
@@ -78,9 +79,15 @@ def test_evaluate_writes_results_and_report(tiny_run, tmp_path):
     assert c["requested"] == 4 and c["scored"] + len(c["excluded"]) == c["requested"]
     assert results["methods"]["max_force"]["median_excess_force"] > 0.5
     assert "sb3_warm_start" in results["methods"]  # the policy before RL, beside after
+    cal = results["calibration"]  # every learner calibrated, its reliability measured
+    assert set(cal["learners"]) == {"table_interpolated", "supervised", "sb3"}
+    assert cal["reliability"]["levels"] == [0.8, 0.95]
+    for row in cal["reliability"]["learners"].values():
+        assert len(row["success_rate"]) == 2 and row["n"] == c["scored"]
     assert results["provenance"]["commands"][0].startswith("python train.py")
     for name in ("per_object.csv", "report.md", "deformability.png", "commands.png",
-                 "methods.png", "refinement.png", "shake.png", "dependence.png"):
+                 "methods.png", "refinement.png", "shake.png", "dependence.png",
+                 "reliability.png"):
         assert (out / name).is_file(), name
     assert "table_interpolated" in proc.stdout
     assert len((out / "per_object.csv").read_text().splitlines()) == c["requested"] + 1

@@ -77,7 +77,9 @@ def fake_inputs():
     factor = {"table_nearest": 1.05, "table_interpolated": 1.04, "table_recursive": 1.03,
               "sb3": 1.6, "sb3_warm_start": 1.05, "supervised": 1.04, "coulomb_baseline": 0.97,
               "coulomb_probed": 1.01, "weight_ratio": 1.05,
-              "fos_baseline": 1.3, "max_force": None}
+              "fos_baseline": 1.3, "max_force": None, "table_calibrated": 1.02,
+              "table_online": 1.02, "sb3_calibrated": 1.1, "sb3_online": 1.08,
+              "supervised_calibrated": 1.02, "supervised_online": 1.02}
     commands, outcomes = {}, {}
     for m, k in factor.items():
         commands[m] = [10.0 if k is None else k * f for f in oracle]
@@ -348,7 +350,8 @@ def test_headline_says_when_sb3_is_missing_and_why(fake):
     one_out = {**results["counts"], "scored": 9,
                "excluded": results["counts"]["excluded"][:1]}
     # One failure outranks any excess: coulomb_probed, least excess, loses to table_recursive.
-    methods = {m: r for m, r in results["methods"].items() if m != "sb3"}
+    methods = {m: r for m, r in results["methods"].items()
+               if m != "sb3" and not m.endswith(("_calibrated", "_online"))}
     methods["coulomb_probed"] = {**methods["coulomb_probed"], "success_rate": 7 / 8,
                                  "median_excess_force": 0.0}
     (text,) = headline_markdown({**results, "counts": one_out, "methods": methods,

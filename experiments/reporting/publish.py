@@ -7,7 +7,10 @@ Each results file (a copy of an evaluate.py ``results.json``) fills the block of
 docs/results.md between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->``, NAME being
 the file's stem. The block states the commands and the commit that made the numbers (from
 the file's ``provenance``), the counts of objects, the methods table and the probe's error
-tail. The README's ``results:headline`` block is one row per track, from the same files.
+tail, and, for a run with calibrated learners, their reliability table and figure
+(docs/results/figures/NAME_reliability.png, drawn from the file alone, so that publishing
+redraws it and it cannot drift from the numbers). The README's ``results:headline`` block
+is one row per track, from the same files.
 """
 
 from __future__ import annotations
@@ -20,20 +23,30 @@ from pathlib import Path
 from typing import Any
 
 from softgrasp.envs.util.files import atomic_write_text
-from softgrasp.experiments.reporting.report import methods_table_markdown
+from softgrasp.experiments.reporting.reliability_figure import (
+    reliability,
+    reliability_figure,
+    reliability_markdown,
+)
+from softgrasp.experiments.reporting.report import methods_table_markdown, save_figure
 from softgrasp.registration import ID_TABLE
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
 RESULTS_MD = ROOT / "docs" / "results.md"
 RESULTS_DIR = ROOT / "docs" / "results"
+FIGURES_DIR = RESULTS_DIR / "figures"
+"""Where docs/results.md's figures are, linked relative to docs/ as ``results/figures/``."""
 TRACKS = {"quick": "quick demo", "quick_material": "quick demo, material objects",
           "default": "paper-force", "paper_displacement": "paper-displacement",
           "household": "household", "bullet": "PyBullet (small)"}
 """Results file stem -> the track's name in the README's headline table, in this order."""
 LEARNERS = ("table_interpolated", "sb3", "supervised")
-"""The headline's learner columns; every other method but the table's variants is a
-baseline, of which the headline shows the one with the highest success."""
+"""The headline's learner columns; every other method but the learners' own variants (the
+table's and SB3's, and each learner's calibrated rows, such as ``supervised_calibrated``) is
+a baseline, of which the headline shows the one with the highest success."""
+NOT_BASELINES = (*LEARNERS, "table_", "sb3")
+"""Name prefixes of the rows that are learners, not baselines."""
 HEADLINE = "headline"
 ENVS = "envs"
 ENV_SPEED = ROOT / "docs" / "env_speed.json"
@@ -74,8 +87,27 @@ def block(name: str, results: dict[str, Any]) -> str:
                      " above 10%.")
     skipped = results.get("methods_skipped") or {}
     lines += [f"Not run: {m} ({why})." for m, why in skipped.items()]
+    if reliability(results) is not None:
+        lines += ["", *reliability_markdown(results), "",
+                  f"![reliability](results/figures/{reliability_figure_name(name)})"]
     lines.append(f"<!-- /results:{name} -->")
     return "\n".join(lines)
+
+
+def reliability_figure_name(name: str) -> str:
+    """The file name of results file ``name``'s reliability figure in FIGURES_DIR."""
+    return f"{name}_reliability.png"
+
+
+def write_reliability_figure(name: str, results: dict[str, Any],
+                             directory: Path) -> Path | None:
+    """Draw results file ``name``'s reliability figure into ``directory`` from ``results``
+    alone (no run directory needed); None, writing nothing, for a file without calibration."""
+    fig = reliability_figure(results)
+    if fig is None:
+        return None
+    directory.mkdir(parents=True, exist_ok=True)
+    return directory / save_figure(fig, directory / reliability_figure_name(name))
 
 
 def _cell(m: dict[str, Any] | None) -> str:
@@ -94,8 +126,7 @@ def headline(files: list[Path]) -> str:
         if stem not in by_name:
             continue
         methods = json.loads(by_name[stem].read_text())["methods"]
-        baselines = {k: v for k, v in methods.items()
-                     if k not in LEARNERS and not k.startswith(("table_", "sb3"))}
+        baselines = {k: v for k, v in methods.items() if not k.startswith(NOT_BASELINES)}
         best = max(baselines, key=lambda k: (baselines[k]["success_rate"],
                                              -(baselines[k].get("median_excess_force") or 0)))
         rows.append(f"| [{track}](docs/results.md) | "
@@ -150,6 +181,11 @@ def render_readme(readme: str, files: list[Path]) -> str:
     return _replace(readme, ENVS, envs_table(json.loads(ENV_SPEED.read_text())), "README.md")
 
 
+def _shown(path: Path) -> str:
+    """``path`` relative to the root where it is inside it: what a maintainer would type."""
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("files", nargs="*", type=Path, help="results files (default: docs/results)")
@@ -167,13 +203,26 @@ def main(argv: list[str] | None = None) -> int:
             stale.append(path)
             if not args.check:
                 atomic_write_text(path, updated)
+    drawn, missing = [], []
+    for path in files:
+        results = json.loads(path.read_text())
+        if reliability(results) is None:
+            continue
+        if not args.check:  # redrawn every time: the figure is the file's, like its block
+            drawn.append(write_reliability_figure(path.stem, results, FIGURES_DIR))
+        elif not (FIGURES_DIR / reliability_figure_name(path.stem)).is_file():
+            missing.append(FIGURES_DIR / reliability_figure_name(path.stem))
     if args.check:
         for path in stale:
-            print(f"{path.relative_to(ROOT)}: results blocks are stale: run"
+            print(f"{_shown(path)}: results blocks are stale: run"
                   " python -m softgrasp.experiments.reporting.publish")
-        return 1 if stale else 0
+        for path in missing:  # a link in the block to no file; only publishing draws it
+            print(f"{_shown(path)}: figure missing: run"
+                  " python -m softgrasp.experiments.reporting.publish")
+        return 1 if stale or missing else 0
     print(f"{len(files)} results block(s) from {[str(f) for f in files]}; rewritten:"
-          f" {[str(p.relative_to(ROOT)) for p in stale] or 'none (all current)'}")
+          f" {[_shown(p) for p in stale] or 'none (all current)'}"
+          + (f"; figures drawn: {[_shown(p) for p in drawn]}" if drawn else ""))
     return 0
 
 

@@ -2,10 +2,10 @@
 
 report.md explains itself: a headline (the best method, the learning table against SB3, what
 was left out), a preamble (what was run, on which objects, which were left out and why), a
-glossary of the methods and metrics, the methods table, and each figure
-(:mod:`softgrasp.experiments.reporting.figures`) with a caption saying what it shows and how to
-read it. Paths are relative: figures by file name, next to report.md; the run as results.json
-gives it.
+glossary of the methods and metrics, the methods table, and each figure (:mod:`figures`, and
+:mod:`reliability_figure` for a run with calibrated learners) with a caption saying what it
+shows and how to read it. Paths are relative: figures by file name, next to report.md; the
+run as results.json gives it.
 """
 
 from __future__ import annotations
@@ -21,6 +21,14 @@ from softgrasp.envs.labels.oracle_labels import OracleLabel
 from softgrasp.envs.rig.trial import GraspOutcome
 from softgrasp.envs.util.files import atomic_write_bytes, atomic_write_text
 from softgrasp.experiments.reporting import figures
+from softgrasp.experiments.reporting.reliability_figure import (
+    CALIBRATED_GLOSSARY,
+    RELIABILITY_CAPTION,
+    final_alpha_note,
+    nominal_level_pct,
+    reliability_figure,
+    reliability_markdown,
+)
 from softgrasp.experiments.reporting.shake_figure import shake_divergence_markdown
 from softgrasp.experiments.scoring import METHODS
 
@@ -57,8 +65,9 @@ METHOD_GLOSSARY: dict[str, str] = {
     "max_force": "always the largest command the action space allows: never too little,"
                  " always too much.",
 }
+METHOD_GLOSSARY.update(CALIBRATED_GLOSSARY)
 """What each method commands (softgrasp.experiments.baselines and softgrasp.experiments.scoring
-say how)."""
+say how; the calibrated rows' entries are reliability_figure's, next to their table)."""
 
 METRIC_GLOSSARY: dict[str, str] = {
     "F*": "the oracle's minimum lifting force: the smallest squeeze force per palm that"
@@ -127,6 +136,7 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
         ("Success and excess force per method",
          save_figure(figures.methods_figure(results), out / "methods.png"),
          figures.METHODS_CAPTION, []),
+        *_reliability_made(out, results),
         ("Recursive refinement on the test stream",
          save_figure(figures.refinement_figure(results["refinement_curve"]),
                      out / "refinement.png"), figures.REFINEMENT_CAPTION, []),
@@ -148,6 +158,23 @@ def write_report(out: Path, results: dict[str, Any], labels: Sequence[OracleLabe
     path = out / "report.md"
     atomic_write_text(path, "\n".join(md))
     return path
+
+
+def _reliability_made(out: Path, results: dict[str, Any]) -> list[tuple]:
+    """The reliability figure as write_report lists them; none for a run without calibration."""
+    fig = reliability_figure(results)
+    return [] if fig is None else [
+        ("Calibrated learners: success and excess against the nominal level",
+         save_figure(fig, out / "reliability.png"), RELIABILITY_CAPTION,
+         reliability_markdown(results))]
+
+
+def method_order(results: dict[str, Any]) -> list[str]:
+    """The rows of ``results["methods"]`` in METHODS' order (the figures' too), then any row
+    METHODS does not know, in the file's order: a newer evaluate.py's row is shown, not
+    dropped."""
+    ms = results["methods"]
+    return [m for m in METHODS if m in ms] + [m for m in ms if m not in METHODS]
 
 
 LEARNING_TABLE = "table_interpolated"
@@ -179,10 +206,11 @@ def _best_sentence(results: dict[str, Any]) -> str:
     if not ms:
         return f"No method was scored ({n} of {results['counts']['requested']} objects scored)."
 
+    table_order = method_order(results)
+
     def rank(m: str) -> tuple[float, float, int]:
         x = ms[m].get("median_excess_force")
-        order = METHODS.index(m) if m in METHODS else len(METHODS)
-        return -ms[m]["success_rate"], math.inf if x is None else x, order
+        return -ms[m]["success_rate"], math.inf if x is None else x, table_order.index(m)
 
     best = min(ms, key=rank)
     if ms[best]["success_rate"] == 0:
@@ -341,7 +369,8 @@ def glossary_markdown(results: dict[str, Any]) -> list[str]:
     ratio = base.get("weight_ratio_f_over_w")
     fill = {"scoring": results.get("table_recursive_scoring", "prequential"),
             "mu": f" (here {mu:g})" if mu is not None else "",
-            "ratio": f" (here {ratio:.3g})" if ratio is not None else ""}
+            "ratio": f" (here {ratio:.3g})" if ratio is not None else "",
+            "level": "" if (at := nominal_level_pct(results)) is None else f" (here {at:g}%)"}
     lines = ["Methods (each turns the probe observation into a squeeze force per palm,"
              " clipped to the action space):", ""]
     if results.get("control_mode") == "displacement":
@@ -351,7 +380,8 @@ def glossary_markdown(results: dict[str, Any]) -> list[str]:
                  " the training labels with the table's margin; weight_ratio uses the median"
                  " x*/W; excess is the steady squeeze force over F*, the steady force of the"
                  " smallest lifting travel x*):", ""]
-    lines += [f"- **{m}**: {text.format(**fill)}" for m, text in METHOD_GLOSSARY.items()]
+    lines += [f"- **{m}**: {METHOD_GLOSSARY[m].format(**fill)}{final_alpha_note(results, m)}"
+              for m in method_order({"methods": METHOD_GLOSSARY})]
     lines += ["", "Metrics and terms:", ""]
     lines += [f"- **{k}**: {v}" for k, v in METRIC_GLOSSARY.items()]
     return lines
@@ -375,10 +405,8 @@ def methods_table_markdown(results: dict[str, Any], timing: bool = True) -> str:
             " shake held, horizontal (median, p10) | held strain (median, max) |"
             + (" decision |" if timing else ""),
             "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if timing else "")]
-    for m in METHODS:
-        r = results["methods"].get(m)
-        if r is None:
-            continue
+    for m in method_order(results):
+        r = results["methods"][m]
         lo, hi = r["success_ci95"]
         rows.append(f"| {m} | {_pct(r['success_rate'])} | {_pct(lo)}–{_pct(hi)} |"
                     f" {_pct(r['median_excess_force'])} | {_pct(r['p90_excess_force'])} |"
@@ -411,10 +439,8 @@ def print_summary(results: dict[str, Any]) -> None:
     for col in ("method", "success", "95% CI", "median excess", "p90 excess", "slip", "drop",
                 "crush", "decision ms"):
         t.add_column(col, justify="right" if col != "method" else "left")
-    for m in METHODS:
-        r = results["methods"].get(m)
-        if r is None:
-            continue
+    for m in method_order(results):
+        r = results["methods"][m]
         lo, hi = r["success_ci95"]
         t.add_row(m, _pct(r["success_rate"]), f"{_pct(lo)}–{_pct(hi)}",
                   _pct(r["median_excess_force"]), _pct(r["p90_excess_force"]),
