@@ -146,13 +146,15 @@ class Bound:
 
 
 def upper_quantile(scores: np.ndarray, level: float) -> float:
-    """The ⌈(n+1)·level⌉-th smallest score; infinity beyond n: n scores certify no level
-    above n/(n+1), and the force that answers it is the rig's largest."""
+    """The ⌈(n+1)·level⌉-th smallest score; beyond n, the largest. n scores certify no level
+    above n/(n+1) (``ConformalMargin.describe``'s ``certified_up_to``); the conformal answer
+    there would be an unbounded force, the rig's largest, which crushes what the largest
+    score would have lifted, so the largest score is the best force on offer."""
     a = np.sort(np.asarray(scores, dtype=float))
     if len(a) == 0:
         raise ValueError("no calibration score")
     k = math.ceil((len(a) + 1) * level - _ROUNDING)
-    return math.inf if k > len(a) else float(a[max(k, 1) - 1])
+    return float(a[min(max(k, 1), len(a)) - 1])
 
 
 def lower_quantile(scores: np.ndarray, level: float) -> float:
@@ -255,6 +257,7 @@ class ConformalMargin:
     def describe(self) -> dict[str, Any]:
         """Plain values for results.json."""
         return {"method": self.method, "n": len(self.scores),
+                "certified_up_to": len(self.scores) / (len(self.scores) + 1),
                 "location": self.location,
                 "sigma_weights": dict(zip(DIFFICULTY_TERMS, map(float, self.weights),
                                           strict=True)),

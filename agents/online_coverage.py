@@ -57,7 +57,8 @@ class AdaptiveCoverage:
 
     def bound(self, d: Difficulty) -> Bound:
         """The factors for the next object(s) at the current levels (past what the
-        calibration can certify, an infinite factor: the caller's largest command)."""
+        calibration can certify, the largest calibration score's:
+        :func:`~softgrasp.agents.calibration.upper_quantile`)."""
         return self.margin.bound(d, _level(self.alpha_t), _level(self.crush_alpha_t))
 
     def update(self, outcome: str) -> None:

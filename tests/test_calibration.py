@@ -31,7 +31,7 @@ def _objects(rng: np.random.Generator, n: int, scale: float = 1.0
 def test_quantiles_are_the_finite_sample_order_statistics() -> None:
     a = np.arange(1.0, 20.0)  # n = 19: level 0.9 -> the ceil(20 * 0.9) = 18th
     assert upper_quantile(a, 0.9) == 18.0
-    assert upper_quantile(a, 0.99) == math.inf  # beyond n: nothing finite is certified
+    assert upper_quantile(a, 0.99) == 19.0  # beyond n: the largest (not certified)
     assert lower_quantile(a, 0.9) == 2.0    # floor(20 * 0.1) = 2nd
     assert lower_quantile(a[:5], 0.9) == -math.inf  # 5 scores cannot certify 10%
 
@@ -107,17 +107,17 @@ def test_each_outcome_moves_its_own_side() -> None:
 
 
 def test_rate_is_chosen_on_a_shape_shifted_stream() -> None:
-    """Two 'shapes' of different error: streaming one with the other's margin needs γ > 0
-    to cover, so a positive rate is chosen."""
+    """Two 'shapes' whose errors differ twofold: streaming one with the other's margin needs
+    γ > 0 to come within a point of 1 - α, so a positive rate is chosen."""
     rng = np.random.default_rng(4)
-    s1, d1 = _objects(rng, 150, scale=0.5)
-    s2, d2 = _objects(rng, 150, scale=2.0)
+    s1, d1 = _objects(rng, 150, scale=0.7)
+    s2, d2 = _objects(rng, 150, scale=1.4)
     s = np.concatenate([s1, s2])
     d = Difficulty(np.vstack([d1.keys, d2.keys]), np.zeros(300), np.zeros(300))
     settings = CalibrationSettings(rates=(0.0, 0.005, 0.01, 0.02, 0.05))
     rate, streams = choose_rate(settings, "split", s, d, ["a"] * 150 + ["b"] * 150)
     assert rate > 0 and streams[str(rate)]["stream_success"] >= 0.94
-    assert streams["0.0"]["stream_success"] < 0.94
+    assert streams["0.0"]["stream_success"] < 0.93
 
 
 @pytest.mark.parametrize(("field", "value", "allowed"), [
