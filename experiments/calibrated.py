@@ -1,16 +1,19 @@
-"""The calibrated learners of an evaluation: each learner's margin from held-out training
-labels, its reliability across nominal levels, and its online coverage on the test stream.
+"""The calibrated learners of an evaluation: each learner's margin from held-out
+training-family objects, its reliability across nominal levels, and its online coverage on
+the test stream.
 
-For every learner the run holds (the table, the supervised regressor, SB3's policy), its
-margin-free prediction F̂ is calibrated (:mod:`softgrasp.agents.calibration`) on scores of
-training labels that did not fit it where that is affordable:
+Every learner the run holds (the table, the supervised regressor, SB3's policy after RL and
+before it, its warm start) has its margin-free prediction F̂ calibrated
+(:mod:`softgrasp.agents.calibration`) on scores of objects that did not fit it:
 
-- the table and the supervised regressor: ``folds``-fold cross-validation, each fold's
-  labels predicted by a table or a regressor built from the other folds;
-- SB3: ``holdout_objects`` fresh objects of the training family, labelled by the oracle at
-  evaluation (its warm start fitted the training labels, so their scores are in-sample and
-  optimistic, and retraining SB3 once per fold would cost the run's whole RL budget each
-  time). With ``holdout_objects: 0`` it falls back to the training labels, and says so.
+- the table and the supervised regressor: cross-validation on the training labels, each
+  training shape (``cross_validation: shape``) or each of ``folds`` seeded folds predicted
+  by a table or a regressor built from the rest;
+- SB3 and its warm start: ``holdout_objects`` fresh objects of the training family,
+  labelled by the oracle at evaluation. The warm start fitted the training labels, so their
+  scores would be in-sample and optimistic, and retraining SB3 once per fold would cost the
+  run's whole RL budget each time. With ``holdout_objects: 0`` the training labels are used,
+  and ``calibration_set`` says so.
 
 Difficulty (σ(x)) is learner-independent: the table's standardized log keys, whether the
 object lies outside the hull of the keys that predicted it, and the probe's misfit.
@@ -38,11 +41,12 @@ from softgrasp.agents.online_coverage import AdaptiveCoverage, choose_rate
 from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible
 from softgrasp.envs.rig.setup import RigSetup
 from softgrasp.envs.rig.trial import GraspOutcome
+from softgrasp.experiments.scoring import CALIBRATED_ROWS
 
 Predictor = Callable[[np.ndarray], float]
 _R2 = "deformability_r_squared"
-SB3_SET = ("SB3's own predictions of the {n} training labels (in-sample: its warm start saw"
-           " them)")
+SB3_SET = ("the policy's own predictions of the {n} training labels (in-sample: its warm start"
+           " fitted them)")
 HOLDOUT_SET = "{n} fresh objects of the training family {family}, held out from training"
 
 
@@ -99,7 +103,8 @@ def _folds(labels: Sequence[OracleLabel], settings: CalibrationSettings
 def build_calibrated(settings: CalibrationSettings, table: LearningTable,
                      train_labels: Sequence[OracleLabel], travel: bool,
                      supervised: Any = None, sb3: Any = None,
-                     holdout: Sequence[OracleLabel] = (), family: str = "") -> list[Calibrated]:
+                     holdout: Sequence[OracleLabel] = (), family: str = "",
+                     sb3_warm_start: Any = None) -> list[Calibrated]:
     """Every learner of the run with its margin, method and online step chosen on
     training-family objects alone (SB3's on ``holdout`` where there are any)."""
     labels = [lab for lab in feasible(train_labels) if _target(lab, travel) > 0]
@@ -136,20 +141,25 @@ def build_calibrated(settings: CalibrationSettings, table: LearningTable,
         ("table_interpolated", lambda o: pick(base_table.retrieve(o)), cv_table, cv_set)]
     if supervised is not None:
         plan.append(("supervised", _without_margin(supervised), cv_sup, cv_set))
-    if sb3 is not None:
-        pred = np.array([float(sb3.predict(lab.observation)) for lab in labels])
-        plan.append(("sb3", sb3.predict, pred, SB3_SET.format(n=n)))
-    sets = {name: (labels, y, difficulty, crush, shapes) for name, *_ in plan}
+    sets = {"table_interpolated": (labels, y, difficulty, crush, shapes)}
+    if supervised is not None:
+        sets["supervised"] = sets["table_interpolated"]
     held = [lab for lab in feasible(holdout) if _target(lab, travel) > 0]
-    if sb3 is not None and len(held) >= 2 * settings.folds:
-        plan[-1] = ("sb3", sb3.predict,
-                    np.array([float(sb3.predict(lab.observation)) for lab in held]),
-                    HOLDOUT_SET.format(n=len(held), family=family))
-        crush_h = np.array([lab.crush_force_n for lab in held])
-        sets["sb3"] = (held, np.array([_target(lab, travel) for lab in held]),
-                       test_difficulty(table, held),
-                       crush_h if crush is not None and np.any(np.isfinite(crush_h)) else None,
-                       [lab.spec.shape for lab in held])
+    policies = {"sb3": sb3, "sb3_warm_start": sb3_warm_start}
+    for name, policy in ((k, v) for k, v in policies.items() if v is not None):
+        if len(held) >= 2 * settings.folds:  # fresh objects: out of sample for the policy
+            pred = np.array([float(policy.predict(lab.observation)) for lab in held])
+            plan.append((name, policy.predict, pred,
+                         HOLDOUT_SET.format(n=len(held), family=family)))
+            crush_h = np.array([lab.crush_force_n for lab in held])
+            sets[name] = (held, np.array([_target(lab, travel) for lab in held]),
+                          test_difficulty(table, held),
+                          crush_h if crush is not None and np.any(np.isfinite(crush_h))
+                          else None, [lab.spec.shape for lab in held])
+        else:
+            pred = np.array([float(policy.predict(lab.observation)) for lab in labels])
+            plan.append((name, policy.predict, pred, SB3_SET.format(n=n)))
+            sets[name] = sets["table_interpolated"]
     out = []
     for name, predict, pred, described in plan:
         _, y, difficulty, crush, shapes = sets[name]
@@ -164,8 +174,8 @@ def build_calibrated(settings: CalibrationSettings, table: LearningTable,
                 "cv_success": cv[method]["cv_success"],
                 "cv_median_excess": cv[method]["cv_median_excess"], "cv": cv,
                 "rate": rate, "rate_streams": streams,
-                "rate_chosen_on": "training labels, each training shape streamed in turn with"
-                                  " the margin calibrated on the other shapes"}
+                "rate_chosen_on": "the calibration objects, each training shape streamed in"
+                                  " turn with the margin calibrated on the other shapes"}
         out.append(Calibrated(name, predict, margin, rate, info))
     return out
 
@@ -227,10 +237,7 @@ def online_stream(learners: Sequence[Calibrated], base: dict[str, np.ndarray],
     return outcomes, times, states
 
 
-ROWS = {"table_interpolated": ("table_calibrated", "table_online"),
-        "supervised": ("supervised_calibrated", "supervised_online"),
-        "sb3": ("sb3_calibrated", "sb3_online")}
-"""Base learner -> its offline-calibrated row and its online row in results' methods."""
+ROWS = CALIBRATED_ROWS
 
 
 @dataclass
@@ -250,11 +257,12 @@ class CalibratedRun:
 def prepare(settings: CalibrationSettings, table: LearningTable,
             train_labels: Sequence[OracleLabel], labels: Sequence[OracleLabel], travel: bool,
             command_max: float, supervised: Any = None, sb3: Any = None,
-            holdout: Sequence[OracleLabel] = (), family: str = "") -> CalibratedRun:
+            holdout: Sequence[OracleLabel] = (), family: str = "",
+            sb3_warm_start: Any = None) -> CalibratedRun:
     """Calibrate every learner on training-family objects; its commands for the test
     objects."""
     learners = build_calibrated(settings, table, train_labels, travel, supervised, sb3,
-                                holdout, family)
+                                holdout, family, sb3_warm_start)
     t0 = time.perf_counter()
     difficulty = test_difficulty(table, labels)
     base = predictions(learners, labels)

@@ -254,7 +254,8 @@ def _run(args: argparse.Namespace) -> int:
         try:
             cal = calibrated.prepare(cal_settings, table, train_labels, labels,
                                      cfg.env.control_mode == "displacement", command_max,
-                                     supervised, sb3, holdout, cfg.env.object_family)
+                                     supervised, sb3, holdout, cfg.env.object_family,
+                                     sb3_warm)
             commands.update(cal.commands)
             times.update(cal.times)
         except calibrated.TooFewLabels as exc:

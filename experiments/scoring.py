@@ -30,8 +30,19 @@ Z_95 = 1.959963984540054  # two-sided 95% normal quantile
 _REASON_CHARS = 300
 METHODS = ("table_nearest", "table_interpolated", "table_recursive", "table_calibrated",
            "table_online", "sb3", "sb3_warm_start", "sb3_calibrated", "sb3_online",
+           "sb3_warm_start_calibrated", "sb3_warm_start_online",
            "supervised", "supervised_calibrated", "supervised_online",
            "coulomb_baseline", "coulomb_probed", "weight_ratio", "fos_baseline", "max_force")
+
+
+CALIBRATED_ROWS: dict[str, tuple[str, str]] = {
+    "table_interpolated": ("table_calibrated", "table_online"),
+    "sb3": ("sb3_calibrated", "sb3_online"),
+    "sb3_warm_start": ("sb3_warm_start_calibrated", "sb3_warm_start_online"),
+    "supervised": ("supervised_calibrated", "supervised_online"),
+}
+"""Base learner -> its offline-calibrated row (the conformal margin at 1 - α) and its online
+row (adaptive conformal inference on the test stream): softgrasp.experiments.calibrated."""
 
 
 def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:

@@ -80,7 +80,7 @@ def test_evaluate_writes_results_and_report(tiny_run, tmp_path):
     assert results["methods"]["max_force"]["median_excess_force"] > 0.5
     assert "sb3_warm_start" in results["methods"]  # the policy before RL, beside after
     cal = results["calibration"]  # every learner calibrated, its reliability measured
-    assert set(cal["learners"]) == {"table_interpolated", "supervised", "sb3"}
+    assert set(cal["learners"]) == {"table_interpolated", "supervised", "sb3", "sb3_warm_start"}
     assert cal["reliability"]["levels"] == [0.8, 0.95]
     for row in cal["reliability"]["learners"].values():
         assert len(row["success_rate"]) == 2 and row["n"] == c["scored"]

@@ -79,7 +79,8 @@ def fake_inputs():
               "coulomb_probed": 1.01, "weight_ratio": 1.05,
               "fos_baseline": 1.3, "max_force": None, "table_calibrated": 1.02,
               "table_online": 1.02, "sb3_calibrated": 1.1, "sb3_online": 1.08,
-              "supervised_calibrated": 1.02, "supervised_online": 1.02}
+              "supervised_calibrated": 1.02, "supervised_online": 1.02,
+              "sb3_warm_start_calibrated": 1.02, "sb3_warm_start_online": 1.02}
     commands, outcomes = {}, {}
     for m, k in factor.items():
         commands[m] = [10.0 if k is None else k * f for f in oracle]

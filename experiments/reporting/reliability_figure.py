@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from softgrasp.experiments.reporting.figures import _MARKERS, _plt
-from softgrasp.experiments.scoring import METHODS
+from softgrasp.experiments.scoring import CALIBRATED_ROWS, METHODS
 
 TOLERANCE_POINTS = 3.0
 """A learner keeps its promise at a level if its success is at most this many percentage
@@ -24,14 +24,8 @@ points below the nominal 1 − α (or above it): the band the figure shades."""
 JUDGED_LEVELS = (0.8, 0.95)
 """The nominal levels (inclusive) the tolerance is claimed for. Higher levels are drawn and
 tabled but not judged: the claim does not cover them."""
-CALIBRATED_VARIANTS: dict[str, tuple[str, ...]] = {
-    "table_interpolated": ("table_calibrated", "table_online"),
-    "sb3": ("sb3_calibrated", "sb3_online"),
-    "supervised": ("supervised_calibrated", "supervised_online"),
-}
-"""Base learner -> its rows in ``results["methods"]``: the offline conformal margin at
-1 − α, then adaptive conformal inference on the test stream (the tables list them where
-METHODS does, next to their base learner's family)."""
+CALIBRATED_VARIANTS: dict[str, tuple[str, ...]] = dict(CALIBRATED_ROWS)
+"""Base learner -> its rows in ``results["methods"]`` (scoring.CALIBRATED_ROWS)."""
 _KIND_GLOSSARY = {
     "calibrated": "BASE with its safety margin set by conformal calibration instead: the"
                   " margin at which a share 1 − α{level} of the calibration set (held-out"

@@ -438,7 +438,8 @@ def print_summary(results: dict[str, Any]) -> None:
               caption="excess: F/F* - 1 over successes; 95% CI: Wilson (report.md's glossary)")
     for col in ("method", "success", "95% CI", "median excess", "p90 excess", "slip", "drop",
                 "crush", "decision ms"):
-        t.add_column(col, justify="right" if col != "method" else "left")
+        t.add_column(col, justify="right" if col != "method" else "left",
+                     no_wrap=col == "method")  # a method's name is what the row is looked up by
     for m in method_order(results):
         r = results["methods"][m]
         lo, hi = r["success_ci95"]
