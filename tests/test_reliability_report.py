@@ -11,6 +11,8 @@ import re
 import matplotlib
 import pytest
 
+from softgrasp.experiments.scoring import CALIBRATED_ROWS
+
 matplotlib.use("Agg")
 
 from softgrasp.experiments.reporting import publish  # noqa: E402
@@ -47,7 +49,15 @@ SUCCESS = {"table_interpolated": [0.81, 0.84, 0.89, 0.94, 0.99],
 
 
 def quick() -> dict:
-    return json.loads((RESULTS_DIR / "quick.json").read_text())
+    """The published quick demo as a file written before calibration: no calibration block
+    and none of the calibrated rows."""
+    results = json.loads((RESULTS_DIR / "quick.json").read_text())
+    results.pop("calibration", None)
+    ours = {row for rows in CALIBRATED_ROWS.values() for row in rows}
+    results["methods"] = {m: r for m, r in results["methods"].items() if m not in ours}
+    results["methods_skipped"] = {m: r for m, r in results["methods_skipped"].items()
+                                  if m not in ours}
+    return results
 
 
 def calibrated(results: dict, success: dict[str, list[float]] | None = None) -> dict:
@@ -196,7 +206,12 @@ def test_the_headline_never_takes_a_calibrated_row_for_a_baseline(tmp_path):
     path = tmp_path / "quick.json"
     path.write_text(json.dumps(calibrated(quick())))
     text = headline([path])
-    assert text == headline([RESULTS_DIR / "quick.json"])  # the calibrated rows change nothing
+    bare = tmp_path / "bare" / "quick.json"
+    bare.parent.mkdir()
+    bare.write_text(json.dumps(quick()))
+    plain = headline([bare])
+    baseline = re.compile(r"\| ([a-z_]+): [^|]+ \|$", re.M)  # the last column
+    assert baseline.findall(text) == baseline.findall(plain)  # calibrated rows are no baseline
     assert not re.search(r"_(calibrated|online)", text)
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from softgrasp.envs.util.files import atomic_write_text
+from softgrasp.experiments.reporting import calibration_targets
 from softgrasp.experiments.reporting.reliability_figure import (
     reliability,
     reliability_figure,
@@ -34,6 +35,7 @@ from softgrasp.registration import ID_TABLE
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
 RESULTS_MD = ROOT / "docs" / "results.md"
+CALIBRATION_MD = ROOT / "docs" / "calibration.md"
 RESULTS_DIR = ROOT / "docs" / "results"
 FIGURES_DIR = RESULTS_DIR / "figures"
 """Where docs/results.md's figures are, linked relative to docs/ as ``results/figures/``."""
@@ -47,6 +49,9 @@ table's and SB3's, and each learner's calibrated rows, such as ``supervised_cali
 a baseline, of which the headline shows the one with the highest success."""
 NOT_BASELINES = (*LEARNERS, "table_", "sb3")
 """Name prefixes of the rows that are learners, not baselines."""
+COLUMNS = {"table_interpolated": "learning table", "table_online": "table, calibrated online",
+           "sb3": "SB3", "supervised": "supervised"}
+"""The headline's learner columns: row name -> header."""
 HEADLINE = "headline"
 ENVS = "envs"
 ENV_SPEED = ROOT / "docs" / "env_speed.json"
@@ -119,8 +124,8 @@ def _cell(m: dict[str, Any] | None) -> str:
 def headline(files: list[Path]) -> str:
     """The README's block: per track, success / median excess of the learners and of the
     strongest baseline (by success, then by the smaller excess)."""
-    rows = ["| track | learning table | SB3 | supervised | strongest baseline |",
-            "|---|---|---|---|---|"]
+    rows = ["| track | " + " | ".join(COLUMNS.values()) + " | strongest baseline |",
+            "|---|" + "---|" * (len(COLUMNS) + 1)]
     by_name = {p.stem: p for p in files}
     for stem, track in TRACKS.items():
         if stem not in by_name:
@@ -130,7 +135,7 @@ def headline(files: list[Path]) -> str:
         best = max(baselines, key=lambda k: (baselines[k]["success_rate"],
                                              -(baselines[k].get("median_excess_force") or 0)))
         rows.append(f"| [{track}](docs/results.md) | "
-                    + " | ".join(_cell(methods.get(k)) for k in LEARNERS)
+                    + " | ".join(_cell(methods.get(k)) for k in COLUMNS)
                     + f" | {best}: {_cell(baselines[best])} |")
     return "\n".join([f"<!-- results:{HEADLINE} -->",
                       "Success / median excess over F* on unseen objects:", "", *rows,
@@ -194,7 +199,10 @@ def main(argv: list[str] | None = None) -> int:
     files = args.files or sorted(RESULTS_DIR.glob("*.json"))
     every = sorted(RESULTS_DIR.glob("*.json"))
     targets = [(RESULTS_MD, lambda text: render(text, files)),
-               (README, lambda text: render_readme(text, every))]
+               (README, lambda text: render_readme(text, every)),
+               (CALIBRATION_MD, lambda text: _replace(text, calibration_targets.BLOCK,
+                                                      calibration_targets.block(every),
+                                                      "docs/calibration.md"))]
     stale = []
     for path, make in targets:
         current = path.read_text()

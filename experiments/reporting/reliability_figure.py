@@ -117,7 +117,7 @@ def reliability_figure(results: dict[str, Any]):
            title="success against the promised coverage")
     # Symmetric log: a few percent and the rig's largest force (a level the calibration
     # cannot certify) on one axis, neither flattened.
-    a2.set_yscale("symlog", linthresh=10.0)
+    a2.set_yscale("symlog", linthresh=1.0)
     a2.axhline(0, color="k", lw=0.8)
     a2.set(xlim=tuple(span), xlabel="nominal level 1 − α (%)",
            ylabel="median excess force F/F* − 1 over successes (%)",
