@@ -100,6 +100,17 @@ def _folds(labels: Sequence[OracleLabel], settings: CalibrationSettings
             f"{k}-fold cross-validation on {n} training labels")
 
 
+def check_enough(settings: CalibrationSettings, train_labels: Sequence[OracleLabel],
+                 travel: bool) -> list[OracleLabel]:
+    """The training labels calibration uses; :class:`TooFewLabels` when there are too few
+    (checked before any held-out object is labelled for nothing)."""
+    labels = [lab for lab in feasible(train_labels) if _target(lab, travel) > 0]
+    if len(labels) < 2 * settings.folds:
+        raise TooFewLabels(f"calibration needs at least {2 * settings.folds} feasible training"
+                           f" labels ({settings.folds} folds of 2); the run has {len(labels)}")
+    return labels
+
+
 def build_calibrated(settings: CalibrationSettings, table: LearningTable,
                      train_labels: Sequence[OracleLabel], travel: bool,
                      supervised: Any = None, sb3: Any = None,
@@ -107,10 +118,7 @@ def build_calibrated(settings: CalibrationSettings, table: LearningTable,
                      sb3_warm_start: Any = None) -> list[Calibrated]:
     """Every learner of the run with its margin, method and online step chosen on
     training-family objects alone (SB3's on ``holdout`` where there are any)."""
-    labels = [lab for lab in feasible(train_labels) if _target(lab, travel) > 0]
-    if len(labels) < 2 * settings.folds:
-        raise TooFewLabels(f"calibration needs at least {2 * settings.folds} feasible training"
-                         f" labels ({settings.folds} folds of 2); the run has {len(labels)}")
+    labels = check_enough(settings, train_labels, travel)
     y = np.array([_target(lab, travel) for lab in labels])
     base_table = _margin_free(table)
     pick = (lambda r: r.palm_travel_m) if travel else (lambda r: r.force_n)

@@ -243,19 +243,20 @@ def _run(args: argparse.Namespace) -> int:
     cal, why = None, ""
     if cfg.evaluate.calibrated:
         cal_settings = cfg.evaluate.calibration
-        holdout = []
-        if sb3 is not None and cal_settings.holdout_objects:
-            holdout = label_objects(
-                calibrated.holdout_specs(cal_settings, load_family(cfg.env.object_family),
-                                         cfg.seed),
-                env_kwargs, workers=args.workers, oracle_batch_size=cfg.oracle.batch_size,
-                oracle=cfg.oracle.settings, cache_dir=cache_dir(args), progress=progress,
-                desc="held-out training-family objects: oracle F*", executor=executor)
+        travel = cfg.env.control_mode == "displacement"
         try:
+            calibrated.check_enough(cal_settings, train_labels, travel)
+            holdout = []
+            if sb3 is not None and cal_settings.holdout_objects:
+                holdout = label_objects(
+                    calibrated.holdout_specs(cal_settings, load_family(cfg.env.object_family),
+                                             cfg.seed),
+                    env_kwargs, workers=args.workers, oracle_batch_size=cfg.oracle.batch_size,
+                    oracle=cfg.oracle.settings, cache_dir=cache_dir(args), progress=progress,
+                    desc="held-out training-family objects: oracle F*", executor=executor)
             cal = calibrated.prepare(cal_settings, table, train_labels, labels,
-                                     cfg.env.control_mode == "displacement", command_max,
-                                     supervised, sb3, holdout, cfg.env.object_family,
-                                     sb3_warm)
+                                     travel, command_max, supervised, sb3, holdout,
+                                     cfg.env.object_family, sb3_warm)
             commands.update(cal.commands)
             times.update(cal.times)
         except calibrated.TooFewLabels as exc:
