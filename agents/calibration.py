@@ -209,7 +209,9 @@ class ConformalMargin:
             self.weights = w
             raw = terms @ w
             self.sigma_floor = max(_SIGMA_FLOOR * float(np.median(raw)), 1e-3)
-        sigma = self.sigma(difficulty, exclude_self=True)
+            sigma = np.maximum(raw, self.sigma_floor)  # what sigma() gives, from these terms
+        else:
+            sigma = np.ones(len(s))
         self.normalized = (s - self.location) / sigma
         if crush is not None:
             self.crush_normalized = (crush - self.crush_location) / sigma

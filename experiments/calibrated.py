@@ -35,13 +35,15 @@ from softgrasp.agents.calibration import (
     ConformalMargin,
     Difficulty,
     choose_method,
+    score_folds,
 )
 from softgrasp.agents.learning_table import LearningTable
 from softgrasp.agents.online_coverage import AdaptiveCoverage, choose_rate
 from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible
 from softgrasp.envs.rig.setup import RigSetup
 from softgrasp.envs.rig.trial import GraspOutcome
-from softgrasp.experiments.scoring import CALIBRATED_ROWS
+from softgrasp.experiments.config import to_dict
+from softgrasp.experiments.scoring import CALIBRATED_ROWS, _lost_pass
 
 Predictor = Callable[[np.ndarray], float]
 _R2 = "deformability_r_squared"
@@ -71,6 +73,11 @@ def _target(lab: OracleLabel, travel: bool) -> float:
     return lab.palm_travel_m if travel else lab.force_n
 
 
+def _usable(labels: Sequence[OracleLabel], travel: bool) -> list[OracleLabel]:
+    """The labels a margin can be calibrated on: feasible, with a positive target."""
+    return [lab for lab in feasible(labels) if _target(lab, travel) > 0]
+
+
 def _misfit(lab: OracleLabel) -> float:
     r2 = (lab.probe or {}).get(_R2)
     return 1.0 - float(r2) if isinstance(r2, (int, float)) and math.isfinite(r2) else 0.0
@@ -88,23 +95,21 @@ def _folds(labels: Sequence[OracleLabel], settings: CalibrationSettings
            ) -> tuple[list[np.ndarray], str]:
     """The held-out folds and what they are, in words."""
     n = len(labels)
-    shapes = np.array([lab.spec.shape for lab in labels])
-    names = sorted(set(shapes.tolist()))
-    if settings.cross_validation == "shape" and len(names) > 1:
-        return ([np.flatnonzero(shapes == s) for s in names],
-                f"leave-one-shape-out cross-validation ({', '.join(names)}) on {n} training"
-                " labels")
-    order = np.random.default_rng(settings.seed).permutation(n)
-    k = min(settings.folds, n)
-    return ([np.sort(order[f::k]) for f in range(k)],
-            f"{k}-fold cross-validation on {n} training labels")
+    shapes = [lab.spec.shape for lab in labels]
+    names = sorted(set(shapes))
+    by_shape = settings.cross_validation == "shape" and len(names) > 1
+    folds = score_folds(n, settings.folds, settings.seed, shapes if by_shape else None)
+    if by_shape:
+        return folds, (f"leave-one-shape-out cross-validation ({', '.join(names)}) on {n}"
+                       " training labels")
+    return folds, f"{len(folds)}-fold cross-validation on {n} training labels"
 
 
 def check_enough(settings: CalibrationSettings, train_labels: Sequence[OracleLabel],
                  travel: bool) -> list[OracleLabel]:
     """The training labels calibration uses; :class:`TooFewLabels` when there are too few
     (checked before any held-out object is labelled for nothing)."""
-    labels = [lab for lab in feasible(train_labels) if _target(lab, travel) > 0]
+    labels = _usable(train_labels, travel)
     if len(labels) < 2 * settings.folds:
         raise TooFewLabels(f"calibration needs at least {2 * settings.folds} feasible training"
                            f" labels ({settings.folds} folds of 2); the run has {len(labels)}")
@@ -152,7 +157,7 @@ def build_calibrated(settings: CalibrationSettings, table: LearningTable,
     sets = {"table_interpolated": (labels, y, difficulty, crush, shapes)}
     if supervised is not None:
         sets["supervised"] = sets["table_interpolated"]
-    held = [lab for lab in feasible(holdout) if _target(lab, travel) > 0]
+    held = _usable(holdout, travel)
     policies = {"sb3": sb3, "sb3_warm_start": sb3_warm_start}
     for name, policy in ((k, v) for k, v in policies.items() if v is not None):
         if len(held) >= 2 * settings.folds:  # fresh objects: out of sample for the policy
@@ -287,9 +292,7 @@ def _grasp_pass(rig: RigSetup, job: tuple) -> list[GraspOutcome]:
 
 
 def _lost(job: tuple, exc: BaseException) -> list[GraspOutcome]:
-    why = f"the worker failed: {type(exc).__name__}: {str(exc).strip()[:300]}"
-    return [GraspOutcome("diverged", float(c), job[2], math.nan, math.nan, 0.0, math.nan,
-                         0.0, 0.0, math.nan, why) for c in job[1]]
+    return _lost_pass(job, exc)[0]  # a lost worker's trials count as diverged, as scoring's
 
 
 def reliability(run: CalibratedRun, labels: Sequence[OracleLabel], rig: RigSetup,
@@ -338,14 +341,8 @@ def summary(run: CalibratedRun, states: dict[str, AdaptiveCoverage]) -> dict[str
         learners[c.name] = {**c.info, "window_too_narrow": int(np.sum(run.narrow[c.name])),
                             "online_final_alpha": None if s is None else s.alpha_t,
                             "online_final_crush_alpha": None if s is None else s.crush_alpha_t}
-    return {"alpha": run.settings.alpha, "settings": _plain(run.settings),
+    return {"alpha": run.settings.alpha, "settings": to_dict(run.settings),
             "rows": {c.name: list(ROWS[c.name]) for c in run.learners}, "learners": learners}
-
-
-def _plain(settings: CalibrationSettings) -> dict[str, Any]:
-    from dataclasses import asdict
-
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(settings).items()}
 
 
 def holdout_specs(settings: CalibrationSettings, family: Any, run_seed: int) -> list:
