@@ -1,5 +1,5 @@
-"""One table of the particle backend's speed against the targets of issue 18, with PyBullet
-and MuJoCo measured beside it in the same run.
+"""One table of the particle backend's speed against its targets, with PyBullet and MuJoCo
+measured beside it in the same run.
 
     python benchmarks/bench_speed.py [--repeats 5] [--episodes 16] [--no-mujoco]
         [--out results/bench_speed.txt]
@@ -18,9 +18,13 @@ Rows (docs/speed.md explains each):
   spare backend guessing the next trial on the other core; PyBullet 27 nodes);
 * the static stiffness D each model gives for the same nominal k (particles: the exact
   solve; PyBullet: a fine quasi-static probe) or the same nominal E (MuJoCo);
-* env episodes/s with fresh objects (reset = probe, then one grasp): one env (its probes
-  one after the other, and with ``parallel_probes``; and PyBullet's, for the ratio), and 8
-  envs as one process one after another, 8 subprocesses, and the native lockstep vector env.
+* env episodes/s with fresh objects (reset = probe, then one grasp), under the exact and the
+  fast schedule (``softgrasp.envs.schedule``), on the paper-mode family and its material
+  twin: one env (its probes one after the other, and with ``parallel_probes``; and
+  PyBullet's, for the ratio), and 8 envs as one process one after another, 8 subprocesses,
+  and the native lockstep vector env;
+* oracle labels under the fast schedule beside the exact ones, for the paper-mode cube and
+  a 200 kPa material cube.
 
 ``--compare DIR`` prints instead a before/after table: the env rows and the oracle labels
 measured on the checkout in DIR (before) and on this one (after), each in a fresh process
@@ -59,6 +63,7 @@ from softgrasp.envs.rig.trial import TrialSettings, grasp_trial  # noqa: E402
 
 K = 500.0
 CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, K, friction=0.5)
+MATERIAL_CUBE = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, friction=0.5, youngs_modulus_pa=2e5)
 DAMPED = ObjectSpec("box", (0.04, 0.04, 0.04), 0.05, K, 0.05, friction=0.5)
 ALPHA_125 = 0.01
 ALPHA_27 = 0.02
@@ -192,7 +197,7 @@ def trials_and_labels(rows: list[str], repeats: int, mujoco: bool) -> None:
                  f"MuJoCo through its soft contacts: {palm:.0f} N/m")
     for alpha, name in ((ALPHA_27, "27"), (ALPHA_125, "125")):
         serial_s, spare_s, res = _label_pair(discretize(CUBE, alpha_m=alpha), repeats)
-        target = "<= 0.5 s" if name == "125" else ""
+        target = "<= 0.3 s" if name == "125" else "<= 0.04 s"
         for label_s, how, note in (
                 (serial_s, "B=1", f"{bullet_label_s / serial_s:.0f}x PyBullet"),
                 (spare_s, "B=1 + a spare guessing the next trial (both cores)",
@@ -200,7 +205,7 @@ def trials_and_labels(rows: list[str], repeats: int, mujoco: bool) -> None:
             _row(rows, f"oracle label, {name} particles, {how}", f"{label_s:.2f} s"
                  f" ({1 / label_s:.1f} labels/s)", target,
                  f"{len(res.trials)} trials; " + (
-                     f"{'met' if label_s <= 0.5 else 'missed'}; " if target else "") + note)
+                     f"{_met(label_s <= (0.3 if name == '125' else 0.04))}; ") + note)
     _row(rows, "oracle label, PyBullet, 27 nodes", f"{bullet_label_s:.1f} s", "",
          f"{len(bullet_label.trials)} trials")
     from softgrasp.envs.rig.setup import RigSetup
@@ -225,15 +230,17 @@ def _episodes(vec, episodes: int) -> float:
     return rate
 
 
-def _one_env(episodes: int, parallel_probes: bool = False,
-             backend: str = "particles") -> tuple[float, float]:
+def _one_env(episodes: int, parallel_probes: bool = False, backend: str = "particles",
+             schedule: str = "exact", family: str = "train_paper") -> tuple[float, float]:
     """(wall, CPU) episodes/s of one env, fresh objects."""
     import gymnasium as gym
 
     import softgrasp.envs
 
-    # Named only when on: --compare runs this on checkouts from before the option.
+    # Named only when not the default: --compare runs this on checkouts from before them.
     extra = {"parallel_probes": True} if parallel_probes else {}
+    extra |= {"schedule": schedule} if schedule != "exact" else {}
+    extra |= {"object_family": family} if family != "train_paper" else {}
     env = gym.make(softgrasp.envs.ENV_ID, backend=backend, **extra)
     env.reset(seed=0)
     env.step(np.zeros(1, dtype=np.float32))
@@ -251,61 +258,88 @@ VEC_KINDS = {"serial": "8 envs, one process, one after another",
              "native": "8 envs, native lockstep vector env"}
 
 
-def _vec_env(kind: str):
+def _vec_env(kind: str, schedule: str = "exact"):
     import gymnasium as gym
 
     import softgrasp.envs
     from softgrasp.envs.vector import make_vector_env
 
+    extra = {"schedule": schedule} if schedule != "exact" else {}
     if kind == "serial":
-        return make_vector_env(8, native=False, backend="particles")
+        return make_vector_env(8, native=False, backend="particles", **extra)
     if kind == "subprocesses":
-        return make_vector_env(8, asynchronous=True, backend="particles")
+        return make_vector_env(8, asynchronous=True, backend="particles", **extra)
     return gym.make_vec(softgrasp.envs.ENV_ID, num_envs=8, vectorization_mode="vector_entry_point",
-                        backend="particles")
+                        backend="particles", **extra)
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "missed"
 
 
 def env_rates(rows: list[str], episodes: int) -> None:
-    one, _ = _one_env(episodes)
-    _row(rows, "env episodes/s, fresh objects, 1 env", f"{one:.1f}", ">= 30",
-         "met" if one >= 30 else "missed")
     bullet, _ = _one_env(BULLET_EPISODES, backend="bullet")
-    _row(rows, "env episodes/s, fresh objects, 1 env, PyBullet", f"{bullet:.2f}",
-         "particles >= 100x", f"particles {one / bullet:.0f}x faster: "
-         + ("met" if one / bullet >= 100 else "missed"))
-    both, _ = _one_env(episodes, parallel_probes=True)
-    _row(rows, "env episodes/s, fresh objects, 1 env, parallel_probes (both cores)",
-         f"{both:.1f}", ">= 30", ("met" if both >= 30 else "missed")
-         + f"; {both / one:.2f}x the serial probes")
-    for kind, name in VEC_KINDS.items():
-        rate = _episodes(_vec_env(kind), 2 * episodes)
-        _row(rows, f"env episodes/s, {name}", f"{rate:.1f}", ">= 100",
-             "met" if rate >= 100 else "missed")
+    _row(rows, "env episodes/s, fresh objects, 1 env, PyBullet", f"{bullet:.2f}")
+    one = {}
+    for family, kind in (("train_paper", "paper-mode objects"), ("train", "material objects")):
+        for schedule in ("exact", "fast"):
+            rate, _ = _one_env(episodes, schedule=schedule, family=family)
+            one[family, schedule] = rate
+            _row(rows, f"env episodes/s, {kind}, 1 env, {schedule} schedule", f"{rate:.1f}",
+                 ">= 40", f"{_met(rate >= 40)}; {rate / bullet:.0f}x PyBullet (>= 100x:"
+                 f" {_met(rate / bullet >= 100)}); {rate / one[family, 'exact']:.2f}x exact")
+    both, _ = _one_env(episodes, parallel_probes=True, schedule="fast")
+    _row(rows, "env episodes/s, paper-mode objects, 1 env, fast, parallel_probes (both cores)",
+         f"{both:.1f}", ">= 40", f"{_met(both >= 40)}; {both / one['train_paper', 'fast']:.2f}x"
+         " the serial probes")
+    for schedule in ("exact", "fast"):
+        for kind, name in VEC_KINDS.items():
+            rate = _episodes(_vec_env(kind, schedule), 2 * episodes)
+            ratio = rate / one["train_paper", schedule]
+            _row(rows, f"env episodes/s, paper-mode objects, {name}, {schedule} schedule",
+                 f"{rate:.1f}", ">= 80 and >= 2.5x 1 env",
+                 f"{_met(rate >= 80)}; {ratio:.2f}x 1 env ({_met(ratio >= 2.5)})")
 
 
-def _label_s(alpha: float, repeats: int) -> tuple[float, float]:
-    """(wall, CPU) seconds of one oracle label of the cube, B = 1, median of ``repeats``."""
-    lat = discretize(CUBE, alpha_m=alpha)
-    be = ParticleBackend(1)
-    min_grasp_force(be, CUBE, lattice=lat)
+def _label_s(alpha: float, repeats: int, spec: ObjectSpec = CUBE,
+             settings=None) -> tuple[float, float]:
+    """(wall, CPU) seconds of one oracle label of ``spec``, B = 1, median of ``repeats``."""
+    lat = discretize(spec, alpha_m=alpha)
+    be = ParticleBackend(1) if settings is None else ParticleBackend(1, settings=settings)
+    min_grasp_force(be, spec, lattice=lat)
     walls, cpus = [], []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
-        min_grasp_force(be, CUBE, lattice=lat)
+        min_grasp_force(be, spec, lattice=lat)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
     return statistics.median(walls), statistics.median(cpus)
 
 
+def fast_labels(rows: list[str], repeats: int) -> None:
+    """Oracle labels (B = 1, serial) under the fast schedule's trial step beside the exact."""
+    from softgrasp.envs.rig.probes import ProbeSettings
+    from softgrasp.envs.schedule import apply_schedule
+
+    fast = apply_schedule("fast", "particles", {}, ProbeSettings()).backend_kwargs["settings"]
+    for spec, what in ((CUBE, f"k={K:g} cube"), (MATERIAL_CUBE, "200 kPa cube")):
+        for alpha, n, limit in ((ALPHA_27, 27, 0.04), (ALPHA_125, 125, 0.3)):
+            exact_s, _ = _label_s(alpha, repeats, spec)
+            fast_s, _ = _label_s(alpha, repeats, spec, fast)
+            _row(rows, f"oracle label, {n} particles, {what}, fast schedule", f"{fast_s:.3f} s",
+                 f"<= {limit:g} s", f"{_met(fast_s <= limit)}; exact schedule {exact_s:.3f} s"
+                 f" ({exact_s / fast_s:.2f}x)")
+
+
 # --compare: what each row measures (a fresh process per measurement) and its target.
 MEASURES = {
-    "env1": ("env episodes/s, fresh objects, 1 env", ">= 30",
+    "env1": ("env episodes/s, fresh objects, 1 env", ">= 40",
              lambda a: _one_env(a.episodes)),
-    **{f"env8_{kind}": (f"env episodes/s, {name}", ">= 100",
+    **{f"env8_{kind}": (f"env episodes/s, {name}", ">= 80",
                         lambda a, kind=kind: (_episodes(_vec_env(kind), 2 * a.episodes), None))
        for kind, name in VEC_KINDS.items()},
     "label27": ("oracle label, 27 particles, B=1 (s)", "", lambda a: _label_s(ALPHA_27, 3)),
-    "label125": ("oracle label, 125 particles, B=1 (s)", "<= 0.5 s",
+    "label125": ("oracle label, 125 particles, B=1 (s)", "<= 0.3 s",
                  lambda a: _label_s(ALPHA_125, 3)),
 }
 
@@ -370,6 +404,7 @@ def main() -> None:
         springs(rows, args.repeats)
     if "trials" not in skip:
         trials_and_labels(rows, args.repeats, not args.no_mujoco and why is None)
+        fast_labels(rows, args.repeats)
     if "env" not in skip:
         env_rates(rows, args.episodes)
     if args.out:

@@ -19,7 +19,7 @@ from softgrasp.envs.model.object_family import ObjectFamily
 from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.observation import probe_observation
 from softgrasp.envs.physics import BACKENDS, GraspBackend, SimulationDiverged
-from softgrasp.envs.physics.ragged import beside, in_lockstep
+from softgrasp.envs.physics.ragged import beside
 from softgrasp.envs.physics.render import SceneView
 from softgrasp.envs.reward import RewardWeights, grasp_reward
 from softgrasp.envs.rig.damping_probe import measure_damping
@@ -27,6 +27,8 @@ from softgrasp.envs.rig.probes import ProbeSettings, measure_deformability, meas
 from softgrasp.envs.rig.setup import DEFAULT_BACKEND, RigSetup
 from softgrasp.envs.rig.trial import CONTROL_MODES, TrialSettings, grasp_trial
 from softgrasp.envs.rig.video import FrameRecorder
+from softgrasp.envs.rig_backends import RigBackends
+from softgrasp.envs.schedule import apply_schedule
 
 # Finite observation bounds: far beyond any object the shipped families draw.
 _WEIGHT_MAX_N = 100.0
@@ -164,6 +166,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``trial_settings`` | TrialSettings or None | None | lift height, timing and tolerances of the grasp trial |
     | ``grasps_per_episode`` | int | 1 | grasps in one episode, each on a new object probed at the previous step's end (see Episode End) |
     | ``parallel_probes`` | bool | False | particles only: the damping probe runs on a second backend beside the deformability probe, on another core (the same observation, bit for bit; pays where a core is free) |
+    | ``schedule`` | str | "exact" | particles only for "fast": the step and the probes' holds (``envs/schedule.py``); "exact" is every version's schedule, "fast" takes fewer steps within the accuracy budget |
 
     Each is readable afterwards as an attribute of the same name; ``observation_names``
     names the observation's entries in order.
@@ -212,6 +215,7 @@ class SqueezeLiftEnv(gym.Env):
         record_trial: bool = False,
         parallel_probes: bool = False,
         grasps_per_episode: int = 1,
+        schedule: str = "exact",
     ) -> None:
         self._init_kwargs = dict(locals())
         self._init_kwargs.pop("self")
@@ -259,9 +263,12 @@ class SqueezeLiftEnv(gym.Env):
         self.grasps_per_episode = grasps_per_episode
         self.backend_kwargs = dict(backend_kwargs or {})
         self.trial_settings = trial_settings or TrialSettings()
-        self._probe = ProbeSettings(forces_n=self.probe_forces_n)
-        self.rig_setup = RigSetup(self.backend, self.backend_kwargs, self.trial_settings,
-                                  self._probe)
+        self.schedule = schedule
+        rig = apply_schedule(schedule, self.backend, self.backend_kwargs,
+                             ProbeSettings(forces_n=self.probe_forces_n))
+        self._probe, self.damping_settings = rig.probe, rig.damping
+        self.rig_setup = RigSetup(self.backend, rig.backend_kwargs, self.trial_settings,
+                                  self._probe, rig.probe_backend_kwargs)
         self._sampler = family_sampler(object_family)
         p = len(self.probe_forces_n)
         self.observation_names: tuple[str, ...] = (
@@ -282,8 +289,8 @@ class SqueezeLiftEnv(gym.Env):
         self.observation_space = spaces.Box(0.0, np.array(high, dtype=np.float32),
                                             dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
-        self._rig: GraspBackend | None = None
-        self._spare: GraspBackend | None = None
+        self._rigs = RigBackends(self.rig_setup, self.parallel_probes,
+                                 **({"gui": True} if render_mode == "human" else {}))
         self._probe_memo: dict[str, tuple[np.ndarray, dict[str, Any]]] = {}
         self._spec: ObjectSpec | None = None
         self._ready = False
@@ -325,12 +332,14 @@ class SqueezeLiftEnv(gym.Env):
         if key in self._probe_memo:
             obs, info = self._probe_memo[key]
             return obs.copy(), info
-        rig = self._backend()
+        rig = self._rigs.probe()
         try:
-            spare = self._spare_rig()
+            spare = self._rigs.spare()
             if spare is None:
-                (probe,) = measure_deformability(rig, spec, self._probe)
-                (damping,) = measure_damping(rig, spec, self._probe)
+                lattice = self._rigs.lattice_of(spec)
+                (probe,) = measure_deformability(rig, spec, self._probe, lattice)
+                (damping,) = measure_damping(rig, spec, self._probe, lattice,
+                                             damping=self.damping_settings)
             else:
                 probe, damping = self._probes_in_parallel(rig, spare, spec)
             friction = measure_friction(rig, spec)[0] if self.observe_friction else None
@@ -361,7 +370,7 @@ class SqueezeLiftEnv(gym.Env):
         recorder = FrameRecorder(rig, self.trial_settings.lift_height_m) if (
             self.record_trial) else None
         (res,) = grasp_trial(recorder or rig, self._spec, command, self.control_mode,
-                             self.trial_settings)
+                             self.trial_settings, self._rigs.lattice_of(self._spec))
         outcome, steady = res.outcome, res.steady_force_n
         info: dict[str, Any] = {
             "palm_travel_m": res.palm_travel_m, "lift_height_m": res.lift_height_m,
@@ -396,37 +405,24 @@ class SqueezeLiftEnv(gym.Env):
         return self.max_force_n if self.control_mode == "force" else self.max_travel_m
 
     def close(self) -> None:
-        for rig in (self._rig, self._spare):
-            if rig is not None:
-                rig.close()
-        self._rig = self._spare = None
+        self._rigs.close()
 
     # -- helpers ----------------------------------------------------------------------------
-    def _spare_rig(self) -> GraspBackend | None:
-        """The damping probe's own backend with ``parallel_probes`` (None inside a lockstep
-        pass: its procedures already share the cores)."""
-        if not self.parallel_probes or in_lockstep():
-            return None
-        if self._spare is None:
-            self._spare = self.rig_setup.make_backend()
-        return self._spare
-
     def _probes_in_parallel(self, rig: GraspBackend, spare: GraspBackend,
                             spec: ObjectSpec) -> tuple[Any, Any]:
         """Both probes at once, each from its own reset on its own backend: each starts from
         the same rest state (the probes are deterministic), so each gives what it gives
         after the other on one backend."""
-        lattice = discretize(spec)  # one lattice for both backends
+        lattice = self._rigs.lattice_of(spec)  # one lattice for both backends
         (probe,), (damping,) = beside(
             lambda: measure_deformability(rig, spec, self._probe, lattice),
-            lambda: measure_damping(spare, spec, self._probe, lattice))
+            lambda: measure_damping(spare, spec, self._probe, lattice,
+                                    damping=self.damping_settings))
         return probe, damping
 
     def _backend(self) -> GraspBackend:
-        if self._rig is None:
-            extra = {"gui": True} if self.render_mode == "human" else {}
-            self._rig = self.rig_setup.make_backend(**extra)
-        return self._rig
+        """The trials' backend (the renderer's too)."""
+        return self._rigs.trial()
 
     def __getstate__(self) -> dict[str, Any]:
         # The physics client cannot be pickled; rebuild it on first use after loading.

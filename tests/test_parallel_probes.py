@@ -43,9 +43,10 @@ def test_the_spare_backend_ran_the_damping_probe(monkeypatch):
 
     monkeypatch.setattr(env, "_probes_in_parallel", spy)
     env.reset(seed=3)
-    assert len(used) == 1 and env._spare is not None and env._spare is not env._rig
+    rigs = env._rigs
+    assert len(used) == 1 and rigs._spare is not None and rigs._spare is not rigs._trial
     env.close()
-    assert env._spare is None and env._rig is None
+    assert rigs._spare is None and rigs._trial is None
 
 
 def test_in_the_native_vector_env_the_probes_stay_serial_and_equal():

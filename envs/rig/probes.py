@@ -76,6 +76,13 @@ class ProbeSettings:
     """Refused when x moves within a hold by over this share of its span (clean: < 1%)."""
     max_attempts: int = 2
     """Probes in all: a refused fit is re-probed lifted, settled longer (harder if it slid)."""
+    steady_tolerance: float = 0.0
+    """0: every ladder hold lasts ``settle_s`` + ``ramp_s`` (the exact schedule). Above 0 a
+    hold ends as soon as x and the sensed force each moved by less than this share of their
+    value over the last two intervals of ``steady_interval_s``, after ``min_steady_s``; its
+    last two readings are averaged (the fast schedule, ``softgrasp.envs.schedule``)."""
+    steady_interval_s: float = 0.01
+    min_steady_s: float = 0.03
 
     def __post_init__(self) -> None:
         validate_fields(self, {
@@ -89,7 +96,8 @@ class ProbeSettings:
             "ground_strain": FRACTION, "min_r_squared": Bounds(0.0, 1.0),
             "max_curvature": POSITIVE, "max_tilt_deg": Bounds(0.0, 90.0, False),
             "max_strain": FRACTION, "max_attempts": Bounds(1, 10, integer=True),
-            "max_creep": POSITIVE,
+            "max_creep": POSITIVE, "steady_tolerance": Bounds(0.0, 0.1),
+            "steady_interval_s": POSITIVE, "min_steady_s": NON_NEGATIVE,
         })
         if not self.forces_n or any(not f > self.touch_force_n for f in self.forces_n) or (
                 np.any(np.diff(self.forces_n) <= 0)):
@@ -240,15 +248,37 @@ def _ladder(backend: GraspBackend, ladder: np.ndarray, width: np.ndarray, faces:
     ground, creep = np.zeros(len(width)), np.zeros(len(width))
     for j in range(ladder.shape[1]):
         backend.squeeze_force(ladder[:, j], 0.0)  # a step: a ramp may start at 0 (Bullet)
-        held = [(backend.advance((settle_s + cfg.ramp_s) / n), _faces_span(
-            backend.positions_m(), faces)) for _ in range(n)][n // 2 :]
+        if cfg.steady_tolerance > 0.0:
+            held = _steady_hold(backend, faces, span0, settle_s + cfg.ramp_s, cfg)
+        else:
+            held = [(backend.advance((settle_s + cfg.ramp_s) / n), _faces_span(
+                backend.positions_m(), faces)) for _ in range(n)][n // 2 :]
         rows.append([span0 - np.mean([h[1] for h in held], axis=0),
                      width - np.mean([h[0].palm_gap_m for h in held], axis=0),
                      np.mean([h[0].squeeze_force_n for h in held], axis=0)])
         ground = np.maximum(ground, np.max([h[0].ground_force_n for h in held], axis=0))
-        q = [np.mean([h[1] for h in part], axis=0) for part in (held[: n // 4], held[n // 4 :])]
+        half = len(held) // 2
+        q = [np.mean([h[1] for h in part], axis=0) for part in (held[:half], held[half:])]
         creep = np.maximum(creep, np.abs(q[1] - q[0]))  # x still moving within the hold
     return (*np.transpose(np.array(rows), (1, 2, 0)), ground, creep)
+
+
+def _steady_hold(backend: GraspBackend, faces: np.ndarray, span0: np.ndarray,
+                 longest_s: float, cfg: ProbeSettings) -> list[tuple[Sensors, np.ndarray]]:
+    """One ladder hold that ends when steady (``ProbeSettings.steady_tolerance``), at the
+    latest after ``longest_s``: its last two (sensors, faces' span) readings."""
+    readings: list[tuple[Sensors, np.ndarray]] = []
+    t, tol = 0.0, cfg.steady_tolerance
+    while t < longest_s * (1.0 - 1e-9):
+        step = min(cfg.steady_interval_s, longest_s - t)
+        readings.append((backend.advance(step), _faces_span(backend.positions_m(), faces)))
+        t += step
+        if t >= cfg.min_steady_s and len(readings) >= 3:
+            x = np.array([span0 - r[1] for r in readings[-3:]])
+            f = np.array([r[0].squeeze_force_n for r in readings[-3:]])
+            if all(np.all(np.abs(np.diff(v, axis=0)) <= tol * np.abs(v[-1])) for v in (x, f)):
+                break
+    return readings[-2:]
 
 
 def measure_deformability(

@@ -10,7 +10,7 @@ get their backend from it (or from the env, which holds one), so none of them im
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -47,13 +47,17 @@ class RigSetup:
     """Passed to the backend's constructor (never ``batch_size``: the setup chooses it)."""
     trial: TrialSettings = field(default_factory=TrialSettings)
     probe: ProbeSettings = field(default_factory=ProbeSettings)
+    probe_backend_kwargs: dict[str, Any] | None = None
+    """The probes' backend arguments where they differ from the trials' (a schedule's
+    longer step: ``softgrasp.envs.schedule``); None: ``backend_kwargs``."""
 
     def __post_init__(self) -> None:
         check_choice("backend", self.backend, BACKENDS)
-        if "batch_size" in self.backend_kwargs:
-            raise ValueError("backend_kwargs must not set batch_size: RigSetup.make_backend"
-                             " chooses it (one copy per command where the backend batches)")
-        check_backend_kwargs(self.backend, self.backend_kwargs)
+        for kwargs in (self.backend_kwargs, self.probe_backend_kwargs or {}):
+            if "batch_size" in kwargs:
+                raise ValueError("backend_kwargs must not set batch_size: RigSetup.make_backend"
+                                 " chooses it (one copy per command where the backend batches)")
+            check_backend_kwargs(self.backend, kwargs)
 
     @property
     def supports_batching(self) -> bool:
@@ -68,6 +72,13 @@ class RigSetup:
             kwargs["batch_size"] = batch_size
         # Every backend checks the open time budgets at each step (rig/time_budget.py).
         return time_budget.guard(make_backend(self.backend, **kwargs))
+
+    def make_probe_backend(self, **extra: Any) -> GraspBackend:
+        """A new backend of one copy for the probes (``probe_backend_kwargs``)."""
+        if self.probe_backend_kwargs is None:
+            return self.make_backend(**extra)
+        return replace(self, backend_kwargs=self.probe_backend_kwargs,
+                       probe_backend_kwargs=None).make_backend(**extra)
 
     def cache_key(self) -> str:
         """Everything besides the object that changes a backend's results."""

@@ -25,7 +25,6 @@ from softgrasp.envs.physics.particles import gap_schedule, kernel
 from softgrasp.envs.physics.particles import state as particle_state
 from softgrasp.envs.physics.particles.prefix_memo import PrefixMemo
 from softgrasp.envs.physics.particles.settings import (
-    MEASURED_STABLE_RATIO,
     Derived,
     ParticleSettings,
     derive,
@@ -35,8 +34,8 @@ from softgrasp.envs.physics.render import SceneView, render_side_view
 from softgrasp.envs.util.validation import NON_NEGATIVE, POSITIVE, Bounds, check_choice, check_range
 
 INTEGRATORS = ("symplectic", "explicit")
-# set_inertial_load's lateral force is a velocity kick before each chunk of steps this long
-# (the kernel has gravity along z only): 1 ms lumps a few mm/s of a few m/s^2.
+# set_inertial_load's lateral force: a velocity kick before each chunk of steps this long (the
+# kernel's gravity is along z only); 1 ms lumps a few mm/s of a few m/s^2.
 LATERAL_KICK_S = 1e-3
 
 
@@ -45,8 +44,8 @@ class ParticleBackend:
 
     Args:
         batch_size: B independent copies of one object, each with its own commands.
-        dt_s: time step in s; None picks the default (``particle_settings.py``). A step
-            above ``min(T0/10, the measured stable bound)`` raises ``ValueError`` at reset.
+        dt_s: time step in s; None picks the default (``settings.py``). A step above the
+            largest ``settings.step_rule`` accepts raises ``ValueError`` at reset.
         integrator: ``"symplectic"`` (default) or ``"explicit"`` (the paper's update).
         gravity_m_s2: gravity along -z; 0 for tests of the free lattice.
         settings: the numerical settings, :class:`ParticleSettings`.
@@ -54,9 +53,7 @@ class ParticleBackend:
             (``softgrasp.envs.physics.ragged``; each chunk keeps >= ``SIMD_MIN_BATCH`` copies, so
             small batches stay whole). Results are bit for bit those of one thread.
         replay_prefix: restore, rather than simulate again, the states after a reset of
-            the same object and after its first palm closing
-            (``softgrasp.envs.physics.particles.prefix_memo``;
-            bit for bit the same).
+            the same object and after its first palm closing (``prefix_memo``; bit for bit).
 
     The step and contact stiffness depend on the lattice, so they are fixed at
     :meth:`reset`; ``dt_s`` reads the step in force. After ``SimulationDiverged`` the state
@@ -122,11 +119,11 @@ class ParticleBackend:
 
     @property
     def max_dt_s(self) -> float:
-        """The largest step this lattice accepts: min(T0/10, the measured stable bound)."""
-        return self._require_reset().max_dt_s
+        """The largest step this lattice accepts under ``settings.step_rule``."""
+        return self._require_reset().max_dt_for(self.settings)
 
     def stability_ratio(self) -> float:
-        """r = sqrt((omega dt)^2 + 2 gamma dt) of the step in force (particle_settings)."""
+        """r = sqrt((omega dt)^2 + 2 gamma dt) of the step in force (``settings.py``)."""
         d = self._require_reset()
         return math.sqrt(d.omega2 * self._dt**2 + 2.0 * d.gamma * self._dt)
 
@@ -137,11 +134,8 @@ class ParticleBackend:
         lift at 0, time 0. The lattice defaults to ``discretize(spec)`` (reused while the
         spec is unchanged); the derived constants are cached per lattice."""
         if lattice is None:
-            lattice = (
-                self._lattice
-                if self._lattice is not None and self._lattice.spec == spec
-                else discretize(spec)
-            )
+            known = self._lattice is not None and self._lattice.spec == spec
+            lattice = self._lattice if known else discretize(spec)
         elif lattice.spec != spec:
             raise ValueError("lattice.spec differs from spec: pass the lattice of this spec")
         if self._lattice is None or self._derived is None or not same_lattice(
@@ -150,13 +144,8 @@ class ParticleBackend:
             self._derived = derive(lattice, self.settings, self._gravity)
         self._lattice = lattice
         d = self._derived
-        self._dt = choose_dt_s(
-            self._dt_request,
-            d.max_dt_s,
-            min(d.dt_ref, d.step_bound(self.settings.stability_ratio)),
-            f"min of T0/10 = {d.dt_ref:g} s and the contact bound"
-            f" {d.step_bound(MEASURED_STABLE_RATIO):g} s of this lattice",
-        )
+        self._dt = choose_dt_s(self._dt_request, d.max_dt_for(self.settings),
+                               d.default_dt_for(self.settings), d.bound_detail(self.settings))
         if self._memo.reset(self, lattice, (self._dt, self._integrator, self._gravity,
                                             self.settings)):
             return self.sensors()
@@ -164,10 +153,20 @@ class ParticleBackend:
         # Without a static sag (an object resting on one particle) it settles dynamically,
         # which takes longer than trimming the sag's residual.
         settle = self.settings.settle_s if d.sag is not None else self.settings.dynamic_settle_s
-        self._run(step_count(settle, self._dt))
+        self._settle(step_count(settle, self._dt))
         self._steps = 0
         self._memo.settled(self)
         return self.sensors()
+
+    def _settle(self, n_steps: int) -> None:
+        """``n_steps``, or fewer in pieces of ``settle_s`` once every particle is slower than
+        ``settle_speed_m_s`` (when that is set)."""
+        tol = self.settings.settle_speed_m_s
+        piece = max(step_count(self.settings.settle_s, self._dt), 1) if tol > 0.0 else n_steps
+        for done in range(0, n_steps, piece):
+            self._run(min(piece, n_steps - done))
+            if tol > 0.0 and float(np.max(np.abs(self._state.vel))) < tol:
+                break
 
     def _allocate(self, lattice: Lattice) -> None:
         d = self._derived

@@ -20,6 +20,12 @@ little below the theory's 2 (docs/measurements.md, 'Particle stability').
 * Refused: ``dt_s`` above ``min(T0/10, the dt at which r = MEASURED_STABLE_RATIO)``.
   Default: ``min(T0/10, the dt at which r = stability_ratio)``, i.e. T0/10 unless the
   object's own damping is strong.
+* ``step_rule="stability"`` drops the paper's T0/10: the step is the integrator's own bound
+  at r = ``stability_ratio`` (refused above r = ``MEASURED_STABLE_RATIO``). In the paper
+  mode the contact is chosen to reach r = 1.8 at T0/10, so the two rules nearly agree; in the
+  material modes, whose contact is physical, T0/10 sits at r = 0.5-1.1 and the integrator's
+  bound is 2-5x longer (docs/speed.md, 'Fewer steps'). ``dt_fraction`` scales whichever
+  default the rule gives: the accuracy budget's reference runs at a quarter of it.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ import scipy.sparse.linalg as spla
 from softgrasp.envs.model.lattice import Lattice
 from softgrasp.envs.model.stiffness import assemble_stiffness, ground_sag_m, plate_contact_sets
 from softgrasp.envs.physics.base import SHARED_SETTING_BOUNDS, DivergenceLimits
-from softgrasp.envs.util.validation import Bounds, check_range, validate_fields
+from softgrasp.envs.util.validation import Bounds, check_choice, check_range, validate_fields
 
 # Largest r = sqrt((omega dt)^2 + 2 gamma dt) trusted: every run of the stability sweep
 # with r <= 1.96 was stable (docs/measurements.md, 'Particle stability').
@@ -43,6 +49,7 @@ MEASURED_STABLE_RATIO = 1.95
 _DENSE_EIG_MAX_DOF = 600
 # Relative tolerance of the sparse eigen-solve for lambda_s (it only sets a bound).
 _EIG_TOL = 1e-6
+STEP_RULES = ("t0_over_10", "stability")
 
 
 @dataclass(frozen=True)
@@ -70,6 +77,9 @@ class ParticleSettings:
     """Simulated time reset() lets the object settle on the ground, s."""
     dynamic_settle_s: float = 0.3
     """Settling time at reset when the static sag cannot be solved (one resting particle)."""
+    settle_speed_m_s: float = 0.0
+    """Above 0: the settle ends early, after a whole ``settle_s``, once every particle is
+    slower than this (the fast schedule); 0: the settle lasts its full time."""
     open_clearance_fraction: float = 0.25
     """reset() opens each palm this fraction of the object's x extent clear of it."""
     max_node_speed_m_s: float = 20.0
@@ -83,9 +93,26 @@ class ParticleSettings:
     """A palm beyond (this x the object's largest extent + the open gap) from x=0 diverges."""
     ground_friction: float | None = None
     """Coulomb coefficient of the ground; None uses the spec's palm friction."""
+    step_rule: str = "t0_over_10"
+    """How the default step is bounded: "t0_over_10" (the paper's T0/10 and the stability
+    bound, the smaller) or "stability" (the stability bound at ``stability_ratio`` alone)."""
+    step_ratio: float | None = None
+    """The "stability" rule's r (None: ``stability_ratio``); where its step is shorter than
+    the "t0_over_10" rule's, that one is taken."""
+    max_step_s: float | None = None
+    """The "stability" rule's step is at most this, s (None: no cap), unless the "t0_over_10"
+    rule's is longer (the fast schedule's probes: enough samples for the damping fit)."""
+    dt_fraction: float = 1.0
+    """The default step times this (1: the rule's step; a convergence study's reference: 1/4)."""
 
     def __post_init__(self) -> None:
         validate_fields(self, {**SHARED_SETTING_BOUNDS, **_SETTINGS_BOUNDS})
+        check_choice("ParticleSettings.step_rule", self.step_rule, STEP_RULES)
+        if self.step_ratio is not None:
+            check_range("ParticleSettings.step_ratio", self.step_ratio, _SETTINGS_BOUNDS[
+                "stability_ratio"])
+        if self.max_step_s is not None:
+            check_range("ParticleSettings.max_step_s", self.max_step_s, Bounds(1e-7, 0.01))
         if self.ground_friction is not None:
             check_range("ParticleSettings.ground_friction", self.ground_friction,
                         Bounds(0.0, 2.0))
@@ -103,8 +130,10 @@ _SETTINGS_BOUNDS = {
     "palm_mass_ratio": Bounds(0.0, 1e3, low_inclusive=False),
     "palm_damping_ratio": Bounds(0.0, 10.0, low_inclusive=False),
     "dynamic_settle_s": Bounds(0.0, 10.0),
+    "settle_speed_m_s": Bounds(0.0, 1.0),
     "open_clearance_fraction": Bounds(0.0, 10.0, low_inclusive=False),
     "max_palm_travel_factor": Bounds(1.0, 1e3, low_inclusive=False),
+    "dt_fraction": Bounds(1e-3, 1.0, low_inclusive=False),
 }
 
 
@@ -131,6 +160,28 @@ class Derived:
     def max_dt_s(self) -> float:
         """The largest step accepted: min(T0/10, the measured stable bound)."""
         return min(self.dt_ref, self.step_bound(MEASURED_STABLE_RATIO))
+
+    def max_dt_for(self, settings: ParticleSettings) -> float:
+        """The largest step ``settings.step_rule`` accepts."""
+        if settings.step_rule == "stability":
+            return self.step_bound(MEASURED_STABLE_RATIO)
+        return self.max_dt_s
+
+    def default_dt_for(self, settings: ParticleSettings) -> float:
+        """The step run when none is requested, under ``settings``' rule and fraction."""
+        paper = min(self.dt_ref, self.step_bound(settings.stability_ratio))
+        if settings.step_rule == "stability":
+            ratio = settings.step_ratio or settings.stability_ratio
+            cap = settings.max_step_s if settings.max_step_s is not None else math.inf
+            paper = max(paper, min(self.step_bound(ratio), cap))
+        return settings.dt_fraction * paper
+
+    def bound_detail(self, settings: ParticleSettings) -> str:
+        """What :meth:`max_dt_for` is, in words (for the refusal of a longer step)."""
+        bound = f"the contact bound {self.step_bound(MEASURED_STABLE_RATIO):g} s of this lattice"
+        if settings.step_rule == "stability":
+            return bound
+        return f"min of T0/10 = {self.dt_ref:g} s and {bound}"
 
 
 def largest_stiffness_eigenvalue(lattice: Lattice) -> float:
