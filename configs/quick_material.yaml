@@ -1,5 +1,6 @@
 # The quick experiment on material objects (docs/materials.md): quick.yaml with the
-# material families train and unseen instead of their paper-mode twins.
+# material families train and unseen instead of their paper-mode twins, at the fast
+# schedule (envs/schedule.py; within the accuracy budget of docs/speed.md, 'Fewer steps').
 seed: 0
 n_train_objects: 40
 env:
@@ -11,6 +12,7 @@ env:
   observe_friction: false
   force_reference: coulomb # SqueezeLift-v1's reward: force cost relative to the object's Coulomb force
   force_cost: 1.0          # optimum ~5% over F* for an agent that knows F* to +-2% (envs/squeeze_lift.py)
+  schedule: fast           # the step and the holds within the accuracy budget; quick.yaml: exact
 oracle:
   batch_size: 1
   settings: {start_fraction: 0.6, growth: 1.3, max_force_n: 30.0, tol: 0.02}
