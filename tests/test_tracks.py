@@ -15,6 +15,7 @@ from softgrasp.experiments.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACKS = {"paper_force": "configs/default.yaml",
+          "paper_force_material": "configs/default_material.yaml",
           "paper_displacement": "configs/paper_displacement.yaml",
           "household": "configs/household.yaml"}
 # A tiny size: few objects, short SB3 training (the trial's timing stays the track's own).
@@ -33,6 +34,9 @@ def run(*args: str) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize("track", TRACKS)
 def test_track_configs_load_and_say_what_they_are(track):
     cfg = load_config(ROOT / TRACKS[track])
+    # The material track is the paper-force one on materials, at the fast schedule.
+    assert cfg.env.schedule == ("fast" if track.endswith("material") else "exact")
+    assert cfg.env.object_family.endswith("_paper") != track.endswith("material")
     assert cfg.env.control_mode == ("displacement" if track == "paper_displacement"
                                     else "force")
     if track == "household":

@@ -26,7 +26,8 @@ TARGETS: dict[str, dict[str, tuple[float, float, float | None]]] = {
 share) the calibrated rows were asked for."""
 ROWS = {"table": ("table_calibrated", "table_online"), "sb3": ("sb3_calibrated", "sb3_online")}
 TRACK_NAMES = {"quick": "quick demo", "quick_material": "quick demo, material objects",
-               "default": "paper-force", "paper_displacement": "paper-displacement",
+               "default": "paper-force", "default_material": "paper-force, material objects",
+               "paper_displacement": "paper-displacement",
                "household": "household", "bullet": "PyBullet (small)"}
 """Results file stem -> the track's name (publish.TRACKS's)."""
 

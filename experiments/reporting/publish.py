@@ -40,7 +40,8 @@ RESULTS_DIR = ROOT / "docs" / "results"
 FIGURES_DIR = RESULTS_DIR / "figures"
 """Where docs/results.md's figures are, linked relative to docs/ as ``results/figures/``."""
 TRACKS = {"quick": "quick demo", "quick_material": "quick demo, material objects",
-          "default": "paper-force", "paper_displacement": "paper-displacement",
+          "default": "paper-force", "default_material": "paper-force, material objects",
+          "paper_displacement": "paper-displacement",
           "household": "household", "bullet": "PyBullet (small)"}
 """Results file stem -> the track's name in the README's headline table, in this order."""
 LEARNERS = ("table_interpolated", "sb3", "supervised")
