@@ -1,4 +1,4 @@
-"""The accuracy budget of the fast schedule, lever by lever (docs/speed.md, 'Fewer steps').
+"""The accuracy budget of the fast schedule, lever by lever (docs/fast_schedule.md).
 
     python benchmarks/bench_accuracy_budget.py [--per-family 7] [--workers 2] [--json PATH]
 

@@ -305,7 +305,7 @@ def _label_s(alpha: float, repeats: int, spec: ObjectSpec = CUBE,
              settings=None) -> tuple[float, float]:
     """(wall, CPU) seconds of one oracle label of ``spec``, B = 1, median of ``repeats``."""
     lat = discretize(spec, alpha_m=alpha)
-    be = ParticleBackend(1) if settings is None else ParticleBackend(1, settings=settings)
+    be = ParticleBackend(1, settings=settings)
     min_grasp_force(be, spec, lattice=lat)
     walls, cpus = [], []
     for _ in range(repeats):

@@ -1,6 +1,6 @@
 # The quick experiment on material objects (docs/materials.md): quick.yaml with the
 # material families train and unseen instead of their paper-mode twins, at the fast
-# schedule (envs/schedule.py; within the accuracy budget of docs/speed.md, 'Fewer steps').
+# schedule (envs/schedule.py; within the accuracy budget of docs/fast_schedule.md).
 seed: 0
 n_train_objects: 40
 env:

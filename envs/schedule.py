@@ -9,8 +9,8 @@ hold has settled, how long the damping probe runs. Two are defined:
 * ``"fast"``: the integrator's stability bound, holds and settles that end when steady, each
   damping speed once (:data:`LEVERS`). The material tracks.
 
-``"fast"`` answers to the accuracy budget (``softgrasp.envs.accuracy_budget``, docs/speed.md
-'Fewer steps'): against ``"exact"`` at a quarter of its step, F* and D within 1%, the
+``"fast"`` answers to the accuracy budget (``softgrasp.envs.accuracy_budget``,
+docs/fast_schedule.md): against ``"exact"`` at a quarter of its step, F* and D within 1%, the
 damping within 5% and the same outcome on at least 99% of trials, over a golden set of
 objects from every family. It is defined for the particle backend only (Bullet's step is
 its own solver's, ``softgrasp.envs.physics.bullet``).
@@ -39,14 +39,14 @@ LEVERS: dict[str, dict[str, dict[str, Any]]] = {
     },
     "damping_runs": {"damping": {"palindrome": False}},
 }
-"""What the fast schedule changes, by lever (chosen on the golden set, docs/speed.md 'Fewer
-steps'). **step**: trials at the integrator's bound at r = 0.7 (F* converges in dt only to
-first order: r = 0.85 put a train-family sphere 1.2% off), probes at r = 1.8 (D and c
-settle to the same values) with the step at most 0.3 ms (the paper mode's median step: at
-0.4 ms a small household item's damping fit had too few samples); never a shorter step
-than the exact schedule's. **steady_ends**: the reset's settle ends once every particle is
-slower than 1 mm/s, each ladder hold once x and force move less than 0.2% per 20 ms.
-**damping_runs**: the speeds once each, not as a palindrome."""
+"""What the fast schedule changes, by lever (chosen on the golden set,
+docs/fast_schedule.md). **step**: trials at the integrator's bound at r = 0.7 (F* converges
+in dt only to first order: r = 0.85 put a train-family sphere 1.15% off), probes at r = 1.8
+(D and c settle to the same values) with the step at most 0.3 ms (within the paper mode's
+0.23-0.43 ms on train_paper draws: at 0.4 ms a small household item's damping fit had too
+few samples); never a shorter step than the exact schedule's. **steady_ends**: the reset's
+settle ends once every particle is slower than 1 mm/s, each ladder hold once x and force
+move less than 0.2% per 20 ms. **damping_runs**: the speeds once each, not as a palindrome."""
 
 
 def fast_settings(levers: tuple[str, ...] | None = None) -> dict[str, dict[str, Any]]:

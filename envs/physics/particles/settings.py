@@ -21,10 +21,11 @@ little below the theory's 2 (docs/measurements.md, 'Particle stability').
   Default: ``min(T0/10, the dt at which r = stability_ratio)``, i.e. T0/10 unless the
   object's own damping is strong.
 * ``step_rule="stability"`` drops the paper's T0/10: the step is the integrator's own bound
-  at r = ``stability_ratio`` (refused above r = ``MEASURED_STABLE_RATIO``). In the paper
-  mode the contact is chosen to reach r = 1.8 at T0/10, so the two rules nearly agree; in the
-  material modes, whose contact is physical, T0/10 sits at r = 0.5-1.1 and the integrator's
-  bound is 2-5x longer (docs/speed.md, 'Fewer steps'). ``dt_fraction`` scales whichever
+  at r = ``step_ratio`` (default ``stability_ratio``), at most ``max_step_s``, and never
+  shorter than the "t0_over_10" rule's; refused above r = ``MEASURED_STABLE_RATIO``. In the
+  paper mode the contact is chosen to reach r = 1.8 at T0/10, so the two rules nearly agree;
+  in the material modes, whose contact is physical, T0/10 sits at r = 0.5-1.1 and the
+  integrator's bound is 2-5x longer (docs/fast_schedule.md). ``dt_fraction`` scales whichever
   default the rule gives: the accuracy budget's reference runs at a quarter of it.
 """
 
@@ -156,16 +157,11 @@ class Derived:
         """Largest dt with omega^2 dt^2 + 2 gamma dt <= ratio^2 (damped symplectic Euler)."""
         return step_bound(self.omega2, self.gamma, ratio)
 
-    @property
-    def max_dt_s(self) -> float:
-        """The largest step accepted: min(T0/10, the measured stable bound)."""
-        return min(self.dt_ref, self.step_bound(MEASURED_STABLE_RATIO))
-
     def max_dt_for(self, settings: ParticleSettings) -> float:
-        """The largest step ``settings.step_rule`` accepts."""
-        if settings.step_rule == "stability":
-            return self.step_bound(MEASURED_STABLE_RATIO)
-        return self.max_dt_s
+        """The largest step ``settings.step_rule`` accepts: the measured stable bound, and
+        under "t0_over_10" at most T0/10."""
+        bound = self.step_bound(MEASURED_STABLE_RATIO)
+        return bound if settings.step_rule == "stability" else min(self.dt_ref, bound)
 
     def default_dt_for(self, settings: ParticleSettings) -> float:
         """The step run when none is requested, under ``settings``' rule and fraction."""
