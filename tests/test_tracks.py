@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 TRACKS = {"paper_force": "configs/default.yaml",
           "paper_force_material": "configs/default_material.yaml",
           "paper_displacement": "configs/paper_displacement.yaml",
-          "household": "configs/household.yaml"}
+          "household": "configs/household.yaml",
+          "household_material": "configs/household_material.yaml"}
 # A tiny size: few objects, short SB3 training (the trial's timing stays the track's own).
 TINY = ("n_train_objects=8", "evaluate.n_objects=4", "evaluate.refine_rounds=1",
         "sb3.total_timesteps=16", "sb3.n_envs=1", "sb3.pretrain_epochs=20",
@@ -39,7 +40,7 @@ def test_track_configs_load_and_say_what_they_are(track):
     assert cfg.env.object_family.endswith("_paper") != track.endswith("material")
     assert cfg.env.control_mode == ("displacement" if track == "paper_displacement"
                                     else "force")
-    if track == "household":
+    if track.startswith("household"):
         assert cfg.env.observe_friction and cfg.env.sensor_noise == pytest.approx(0.02)
         assert "friction" in cfg.table.keys
 
@@ -58,7 +59,7 @@ def test_track_runs_end_to_end_on_a_tiny_config(track, tmp_path):
     assert results["counts"]["requested"] == 4
     for name in ("table_interpolated", "supervised", "sb3", "coulomb_baseline"):
         assert name in results["methods"], name
-    if track == "household":
+    if track.startswith("household"):
         assert "coulomb_probed" in results["methods"]
         assert results["probe"]["friction"]["n"] >= 1
     else:
