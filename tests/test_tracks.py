@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TRACKS = {"paper_force": "configs/default.yaml",
           "paper_force_material": "configs/default_material.yaml",
           "paper_displacement": "configs/paper_displacement.yaml",
+          "paper_displacement_material": "configs/paper_displacement_material.yaml",
           "household": "configs/household.yaml",
           "household_material": "configs/household_material.yaml"}
 # A tiny size: few objects, short SB3 training (the trial's timing stays the track's own).
@@ -38,7 +39,7 @@ def test_track_configs_load_and_say_what_they_are(track):
     # The material track is the paper-force one on materials, at the fast schedule.
     assert cfg.env.schedule == ("fast" if track.endswith("material") else "exact")
     assert cfg.env.object_family.endswith("_paper") != track.endswith("material")
-    assert cfg.env.control_mode == ("displacement" if track == "paper_displacement"
+    assert cfg.env.control_mode == ("displacement" if track.startswith("paper_displacement")
                                     else "force")
     if track.startswith("household"):
         assert cfg.env.observe_friction and cfg.env.sensor_noise == pytest.approx(0.02)
