@@ -26,6 +26,7 @@ import numpy as np
 import yaml
 
 from softgrasp.agents.learning_table import LearningTable
+from softgrasp.envs.labels.executors import ExecutorSettings
 from softgrasp.envs.labels.oracle_labels import OracleLabel, feasible, label_objects
 from softgrasp.envs.labels.parallel import start_executor
 from softgrasp.envs.model.families import load_family
@@ -205,7 +206,7 @@ def _run(args: argparse.Namespace) -> int:
         # -- the SB3 agent ---------------------------------------------------------------------
         sb3_csv = None
         if "sb3" in agents:
-            sb3_csv = _train_sb3(cfg, env_kwargs, labels, run, state, args)
+            sb3_csv = _train_sb3(cfg, env_kwargs, labels, run, state, args, executor)
         state["finished"] = True
     except KeyboardInterrupt:
         state["interrupted_at_s"] = time.perf_counter() - t0
@@ -220,7 +221,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], run: Path,
-               state: dict, args: argparse.Namespace) -> Path:
+               state: dict, args: argparse.Namespace, executor: ExecutorSettings) -> Path:
     from softgrasp.agents.sb3.regressor import WARM_START_DIR, SB3Regressor
 
     settings = cfg.sb3_settings()
@@ -238,7 +239,7 @@ def _train_sb3(cfg: TrainConfig, env_kwargs: dict, labels: list[OracleLabel], ru
     try:
         summary = agent.fit(feasible(labels), log_dir=log_dir, progress=not args.no_progress,
                             reset_num_timesteps=not resume,
-                            warm_start_dir=run / WARM_START_DIR)
+                            warm_start_dir=run / WARM_START_DIR, executor=executor)
     except KeyboardInterrupt:
         agent.save(checkpoint)
         state["sb3"] = "interrupted"

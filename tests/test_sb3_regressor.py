@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import tempfile
 
 import gymnasium as gym
 import numpy as np
@@ -402,6 +403,13 @@ def test_same_seed_same_model(labels):
         return agent.predict_batch(_observations(labels))
 
     np.testing.assert_array_equal(run(), run())
+
+
+def test_a_fit_without_a_log_folder_writes_no_folder(labels, tmp_path, monkeypatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    agent = SB3Regressor(SB3Settings(**{**TINY, "total_timesteps": 2}), ENV_KWARGS)
+    assert agent.fit(labels, progress=False)["timesteps"] == 2
+    assert list(tmp_path.glob("SB3-*")) == []
 
 
 @pytest.mark.slow  # spawning two workers that import torch and numba costs ~15 s

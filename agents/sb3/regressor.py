@@ -46,6 +46,7 @@ import torch as th
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from softgrasp.agents.sb3.logs import sb3_logger
@@ -63,6 +64,7 @@ from softgrasp.agents.sb3.training_envs import (
     training_env_kwargs,
 )
 from softgrasp.agents.sb3.warm_start import TD3BC, build_model, warm_start
+from softgrasp.envs.labels.executors import LOCAL, ExecutorSettings
 from softgrasp.envs.labels.oracle_labels import OracleLabel
 from softgrasp.envs.model.families import family_friction
 from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
@@ -166,11 +168,16 @@ class SB3Regressor:
         callback: BaseCallback | list[BaseCallback] | None = None,
         reset_num_timesteps: bool = True,
         warm_start_dir: str | Path | None = None,
+        executor: ExecutorSettings = LOCAL,
     ) -> dict[str, Any]:
         """Warm-start from ``labels`` (if enabled and any are feasible), then RL.
 
         With ``warm_start_dir`` the warm-started agent is saved there before any RL trial,
         so that evaluation can score the policy before RL beside the one after it.
+
+        ``executor`` Ray runs the training envs as Ray actors on the cluster this process
+        has joined (``settings.n_envs / settings.envs_per_worker`` of them); the model is
+        the local run's for the same settings and seeds.
 
         With ``reset_num_timesteps=False`` on an agent already trained (or loaded), the
         warm start is skipped and RL continues until ``settings.total_timesteps`` trials in
@@ -183,11 +190,12 @@ class SB3Regressor:
         """
         with _one_torch_thread():
             return self._fit(labels, log_dir, progress, callback, reset_num_timesteps,
-                             warm_start_dir)
+                             warm_start_dir, executor)
 
     def _fit(self, labels: Sequence[OracleLabel], log_dir: str | Path | None, progress: bool,
              callback: BaseCallback | list[BaseCallback] | None,
-             reset_num_timesteps: bool, warm_start_dir: str | Path | None) -> dict[str, Any]:
+             reset_num_timesteps: bool, warm_start_dir: str | Path | None,
+             executor: ExecutorSettings) -> dict[str, Any]:
         s = self.settings
         t0 = time.perf_counter()
         log_path = None if log_dir is None else Path(log_dir)
@@ -199,7 +207,7 @@ class SB3Regressor:
         resume = not reset_num_timesteps and self._model is not None
         tracker: ProgressCallback | None = None
         self._venv = venv = make_vec_env(self._train_env_kwargs, s.n_envs, s.log_features,
-                                         self.action_map)
+                                         self.action_map, s.envs_per_worker, executor)
         try:
             vecnorm = VecNormalize(venv, norm_obs=True, norm_reward=False)
             if resume:
@@ -237,6 +245,10 @@ class SB3Regressor:
                 else:
                     logger.info("tensorboard is not installed: SB3 logs to CSV only")
                 self._model.set_logger(sb3_logger(log_path, formats, resume))
+            else:
+                # SB3's own default would make an empty SB3-<time> folder in the temp dir at
+                # every learn() call.
+                self._model.set_logger(Logger(folder=None, output_formats=[]))
             callbacks: list[BaseCallback] = [tracker]
             if progress and remaining > 0:
                 callbacks.append(TrialsProgressBar(remaining))

@@ -32,6 +32,7 @@ _SETTINGS_BOUNDS = {
     "batch_size": Bounds(1, 1e6, integer=True),
     "force_margin": Bounds(0.0, 1.0),
     "n_envs": Bounds(1, 256, integer=True),
+    "envs_per_worker": Bounds(1, 256, integer=True),
     "seed": Bounds(0, 2**32 - 1, integer=True),
     "critic_pretrain_steps": Bounds(0, 1e7, integer=True),
     "progress_interval": Bounds(1, 1e9, integer=True),
@@ -69,7 +70,13 @@ class SB3Settings:
     force_margin: float = 0.05
     """Pre-training target is F*(1 + force_margin): a little above the minimum, for safety."""
     n_envs: int = 2
-    """Parallel training envs: SubprocVecEnv workers (1 runs a DummyVecEnv in-process)."""
+    """Training envs. With the local executor: one in-process (a ``DummyVecEnv``), else
+    SB3's ``SubprocVecEnv`` of one env per process (``envs_per_worker`` 1) or
+    ``n_envs / envs_per_worker`` processes; with ``--executor ray``, that many Ray actors
+    (``softgrasp.agents.sb3.worker_vec_env``). The split changes no transition."""
+    envs_per_worker: int = 1
+    """Envs each worker process or Ray actor holds and steps in lockstep (a divisor of
+    ``n_envs``): fewer workers than envs, for clusters whose CPUs are fewer than the envs."""
     seed: int = 0
     """Seeds torch, numpy, the envs and the pre-training shuffles."""
     prefill: str = "trials"
@@ -113,6 +120,10 @@ class SB3Settings:
         for name in ("warm_start", "log_features", "sac_target_entropy"):
             check_bool(f"SB3Settings.{name}", getattr(self, name))
         validate_fields(self, _SETTINGS_BOUNDS)
+        if self.n_envs % self.envs_per_worker:
+            raise ValueError(f"SB3Settings.envs_per_worker={self.envs_per_worker!r} must divide"
+                             f" SB3Settings.n_envs={self.n_envs!r}: each worker holds as many"
+                             " envs")
         arch = check_sequence("SB3Settings.net_arch", self.net_arch, _LAYER_WIDTH,
                               "layer widths")
         object.__setattr__(self, "net_arch", tuple(int(w) for w in arch))

@@ -26,7 +26,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
+from softgrasp.agents.sb3.worker_vec_env import process_shards, ray_shards
 from softgrasp.envs.actions import action_to_command, command_to_action
+from softgrasp.envs.labels.executors import LOCAL, ExecutorSettings
 from softgrasp.envs.model.object_family import ObjectFamily
 from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.rig.oracle import MIN_FRICTION, coulomb_force_n, palm_travel_m
@@ -204,11 +206,19 @@ def make_training_env(env_kwargs: dict[str, Any], use_log_features: bool,
 
 
 def make_vec_env(env_kwargs: dict[str, Any], n_envs: int, use_log_features: bool,
-                 action_map: ActionMap | None = None) -> VecEnv:
-    """``n_envs`` training envs: in-process for one, else spawned SubprocVecEnv workers."""
+                 action_map: ActionMap | None = None, envs_per_worker: int = 1,
+                 executor: ExecutorSettings = LOCAL) -> VecEnv:
+    """``n_envs`` training envs: in-process for one, else spawned workers of
+    ``envs_per_worker`` envs each, or Ray actors with ``executor`` Ray (whose cluster this
+    process has joined: ``softgrasp.envs.labels.parallel.start_executor``)."""
     factory = partial(make_training_env, dict(env_kwargs), use_log_features, action_map)
+    workers = n_envs // envs_per_worker
+    if executor.kind == "ray":
+        return ray_shards(factory, workers, envs_per_worker)
     if n_envs == 1:
         return DummyVecEnv([factory])
+    if envs_per_worker > 1:
+        return process_shards(factory, workers, envs_per_worker)
     # spawn: numba and PyBullet state must not be forked mid-flight (as in oracle_labels).
     return SubprocVecEnv([factory] * n_envs, start_method="spawn")
 
