@@ -70,8 +70,8 @@ def add_executor_flags(parser: argparse.ArgumentParser) -> None:
     """``--executor`` and ``--ray-address`` (docs/ray.md)."""
     parser.add_argument("--executor", type=executor_kind, default=DEFAULT_EXECUTOR,
                         help=f"where the parallel jobs run: {' or '.join(EXECUTORS)} (default"
-                             f" {DEFAULT_EXECUTOR}: --workers processes here; ray: Ray tasks,"
-                             " pip install -e '.[ray]')")
+                             f" {DEFAULT_EXECUTOR}: --workers processes here; ray: Ray tasks, and"
+                             " SB3's training envs in Ray actors; pip install -e '.[ray]')")
     parser.add_argument("--ray-address", default=DEFAULT_RAY_ADDRESS,
                         help="with --executor ray: auto (a running cluster), local (a new"
                              " instance of --workers CPUs), HOST:PORT or ray://HOST:PORT"

@@ -13,6 +13,7 @@ or where they run: for the same ``n_envs`` and seeds, SB3 learns the same model.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -30,6 +31,7 @@ from stable_baselines3.common.vec_env.subproc_vec_env import CloudpickleWrapper
 from softgrasp.agents.sb3.vec_env import LockstepVecEnv
 
 EnvFactory = Callable[[], gym.Env]
+logger = logging.getLogger(__name__)
 
 
 class EnvShard:
@@ -250,6 +252,11 @@ def ray_shards(factory: EnvFactory, workers: int, envs_per_worker: int) -> Shard
 
     from softgrasp.envs.labels.ray_jobs import blas_thread_env
 
+    cpus = int(ray.cluster_resources().get("CPU", 0))
+    if cpus < workers:
+        # Not an error: an autoscaling cluster adds nodes for actors that wait.
+        logger.warning("%d SB3 env actors of one CPU each wait for CPUs: the cluster has %d"
+                       " now (sb3.envs_per_worker puts more envs in each)", workers, cpus)
     actor_class = ray.remote(num_cpus=1)(EnvShard).options(
         runtime_env={"env_vars": blas_thread_env()})
     return ShardedVecEnv([_ActorShard(actor_class.remote(factory, envs_per_worker))

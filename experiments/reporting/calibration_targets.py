@@ -28,8 +28,11 @@ ROWS = {"table": ("table_calibrated", "table_online"), "sb3": ("sb3_calibrated",
 TRACK_NAMES = {"quick": "quick demo", "quick_material": "quick demo, material objects",
                "default": "paper-force", "default_material": "paper-force, material objects",
                "paper_displacement": "paper-displacement",
-               "household": "household", "bullet": "PyBullet (small)"}
-"""Results file stem -> the track's name (publish.TRACKS's)."""
+               "paper_displacement_material": "paper-displacement, material objects",
+               "household": "household", "household_material": "household, material items",
+               "bullet": "PyBullet (small)",
+               "bullet_material": "PyBullet (small), material objects"}
+"""Results file stem -> the track's name, in the README headline's order (publish.TRACKS)."""
 
 
 def _pct(v: float | None) -> str:

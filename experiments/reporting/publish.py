@@ -39,10 +39,7 @@ CALIBRATION_MD = ROOT / "docs" / "calibration.md"
 RESULTS_DIR = ROOT / "docs" / "results"
 FIGURES_DIR = RESULTS_DIR / "figures"
 """Where docs/results.md's figures are, linked relative to docs/ as ``results/figures/``."""
-TRACKS = {"quick": "quick demo", "quick_material": "quick demo, material objects",
-          "default": "paper-force", "default_material": "paper-force, material objects",
-          "paper_displacement": "paper-displacement",
-          "household": "household", "bullet": "PyBullet (small)"}
+TRACKS = calibration_targets.TRACK_NAMES
 """Results file stem -> the track's name in the README's headline table, in this order."""
 LEARNERS = ("table_interpolated", "sb3", "supervised")
 """The headline's learner columns; every other method but the learners' own variants (the
