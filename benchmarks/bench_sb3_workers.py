@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         import ray
 
         ray.init(num_cpus=RAY_CPUS, include_dashboard=False, log_to_driver=False)
-    print(f"SB3 ({cfg.sb3.algorithm}) of {args.config}: warm start on {len(labels)} labels,"
+    print(f"SB3 ({cfg.sb3_settings().algorithm}) of {args.config}: warm start on {len(labels)} labels,"
           f" then {args.trials} RL trials; {_cores()} cores here, Ray told {RAY_CPUS}\n")
     print("| layout | fit (s) | RL (s) | RL trials/s | vs 1 env | same policy as the local"
           " run |\n|---|---|---|---|---|---|")
