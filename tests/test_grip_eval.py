@@ -11,10 +11,12 @@ import pytest
 from softgrasp.experiments.grip.evaluate import summarize, targets
 from softgrasp.experiments.grip.figures import (
     BLOCK_END,
+    BLOCK_NAME,
     BLOCK_START,
     DOCS,
     FIGURE_DIR,
     FIGURES,
+    PUBLISHED,
     RESULTS_PATH,
     block_body,
     publish,
@@ -80,6 +82,17 @@ def test_publish_rewrites_only_the_block(tmp_path):
     assert "old" not in text and "| slip_reflex | 100.0% |" in text and "`abc`" in text
 
 
+def test_a_named_block_is_rewritten_and_the_other_kept(tmp_path):
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps(_tiny_results()))
+    doc = tmp_path / "doc.md"
+    other = f"{BLOCK_START}\nold\n{BLOCK_END}\n"
+    doc.write_text(f"{other}<!-- material:results -->\nold\n<!-- /material:results -->\n")
+    publish(path, doc, block="material")
+    text = doc.read_text()
+    assert text.startswith(other) and text.count("old") == 1 and "| slip_reflex |" in text
+
+
 def test_figure_links_are_relative_to_each_document():
     results = _tiny_results()
     readme = block_body(results, Path("README.md"), FIGURE_DIR)
@@ -98,9 +111,12 @@ def test_published_blocks_match_the_results_file():
     """README's and docs/grip_force.md's blocks are what publish makes of the results file,
     and the figures they link exist: python -m softgrasp.experiments.grip.figures rewrites them."""
     root = Path(__file__).resolve().parents[1]
-    results = json.loads((root / RESULTS_PATH).read_text())
-    for doc in DOCS:
-        text = (root / doc).read_text()
-        assert render(text, results, doc, FIGURE_DIR) == text, f"stale block in {doc}"
-    for _, name in FIGURES:
-        assert (root / FIGURE_DIR / name).is_file()
+    assert PUBLISHED[0] == (BLOCK_NAME, RESULTS_PATH, FIGURE_DIR, DOCS)
+    for run in PUBLISHED:
+        results = json.loads((root / run.results_path).read_text())
+        for doc in run.docs:
+            text = (root / doc).read_text()
+            assert render(text, results, doc, run.figure_dir, run.block) == text, (
+                f"stale block {run.block} in {doc}")
+        for _, name in FIGURES:
+            assert (root / run.figure_dir / name).is_file()

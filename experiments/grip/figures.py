@@ -14,7 +14,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -132,8 +132,16 @@ def write_report(results: dict[str, Any], out: Path) -> None:
     (out / "report.md").write_text(report_markdown(results))
 
 
-BLOCK_START = "<!-- grip_force:results -->"
-BLOCK_END = "<!-- /grip_force:results -->"
+BLOCK_NAME = "grip_force"
+"""The paper-mode experiment's block: ``<!-- grip_force:results -->`` ... its end marker."""
+
+
+def block_markers(name: str = BLOCK_NAME) -> tuple[str, str]:
+    """The start and end markers of the block ``name``."""
+    return f"<!-- {name}:results -->", f"<!-- /{name}:results -->"
+
+
+BLOCK_START, BLOCK_END = block_markers()
 RESULTS_PATH = Path("docs/grip_force_results.json")
 FIGURE_DIR = Path("docs/grip_force")
 """Where ``publish`` draws the figures of the published results file."""
@@ -141,6 +149,22 @@ DOCS = (Path("docs/grip_force.md"),)
 """The documents whose grip_force:results block ``publish`` fills."""
 FIGURES = (("force vs time", "force_vs_time.png"), ("load vs grip", "load_vs_grip.png"),
            ("slip events", "slip_events.png"))
+
+
+class PublishedRun(NamedTuple):
+    """One published experiment: its block's name, results file, figures and documents."""
+
+    block: str
+    results_path: Path
+    figure_dir: Path
+    docs: tuple[Path, ...]
+
+
+PUBLISHED = (PublishedRun(BLOCK_NAME, RESULTS_PATH, FIGURE_DIR, DOCS),
+             PublishedRun("grip_force_material", Path("docs/grip_force_material_results.json"),
+                          Path("docs/grip_force_material"), DOCS))
+"""The paper-mode experiment (configs/grip_force.yaml) and the one on material objects
+(configs/grip_force_material.yaml)."""
 
 
 def block_body(results: dict[str, Any], doc_path: Path,
@@ -156,29 +180,35 @@ def block_body(results: dict[str, Any], doc_path: Path,
 
 
 def render(text: str, results: dict[str, Any], doc_path: Path,
-           figure_dir: Path | None = None) -> str:
-    """``text`` with its one block between the markers rewritten from ``results``."""
-    if text.count(BLOCK_START) != 1 or text.count(BLOCK_END) != 1:
-        raise ValueError(f"{doc_path} needs exactly one {BLOCK_START} ... {BLOCK_END} block")
-    head, rest = text.split(BLOCK_START)
-    _, tail = rest.split(BLOCK_END)
-    return f"{head}{BLOCK_START}\n{block_body(results, doc_path, figure_dir)}\n{BLOCK_END}{tail}"
+           figure_dir: Path | None = None, block: str = BLOCK_NAME) -> str:
+    """``text`` with its one block ``block`` rewritten from ``results``."""
+    start, end = block_markers(block)
+    if text.count(start) != 1 or text.count(end) != 1:
+        raise ValueError(f"{doc_path} needs exactly one {start} ... {end} block")
+    head, rest = text.split(start)
+    _, tail = rest.split(end)
+    return f"{head}{start}\n{block_body(results, doc_path, figure_dir)}\n{end}{tail}"
 
 
-def publish(results_path: Path, *doc_paths: Path, figure_dir: Path | None = None) -> None:
-    """Rewrite the block of every ``doc_paths`` from ``results_path``; with ``figure_dir``,
-    draw the figures there from the same file and link them from each block."""
+def publish(results_path: Path, *doc_paths: Path, figure_dir: Path | None = None,
+            block: str = BLOCK_NAME) -> None:
+    """Rewrite the block ``block`` of every ``doc_paths`` from ``results_path``; with
+    ``figure_dir``, draw the figures there from the same file and link them from each
+    block."""
     results = json.loads(Path(results_path).read_text())
     if figure_dir is not None:
         Path(figure_dir).mkdir(parents=True, exist_ok=True)
         write_figures(results, Path(figure_dir))
     for doc in doc_paths:
-        Path(doc).write_text(render(Path(doc).read_text(), results, Path(doc), figure_dir))
+        Path(doc).write_text(render(Path(doc).read_text(), results, Path(doc), figure_dir,
+                                    block))
 
 
 def main() -> int:
-    """``python -m softgrasp.experiments.grip.figures``: publish the results file into both docs."""
-    publish(RESULTS_PATH, *DOCS, figure_dir=FIGURE_DIR)
+    """``python -m softgrasp.experiments.grip.figures``: publish every results file of
+    ``PUBLISHED`` into its documents."""
+    for run in PUBLISHED:
+        publish(run.results_path, *run.docs, figure_dir=run.figure_dir, block=run.block)
     return 0
 
 
@@ -186,4 +216,5 @@ if __name__ == "__main__":
     raise SystemExit(main())
 
 
-__all__ = ["block_body", "publish", "render", "report_markdown", "results_table", "write_report"]
+__all__ = ["PUBLISHED", "block_body", "block_markers", "publish", "render", "report_markdown",
+           "results_table", "write_report"]
