@@ -10,7 +10,9 @@ whole fit's wall time, the RL part's (the warm start runs in the driver in every
 trials per second and their ratio to one env's, and whether the trained policy predicts
 exactly what the local run of the same ``n_envs`` predicts. Layouts of 8 workers run on a
 local Ray instance told 8 CPUs: on a machine with fewer cores they are oversubscribed, and
-the row says how many cores there were. Needs the [ray] extra for the Ray rows (skipped
+the row says how many cores there were. Ray starts its workers at niceness 15, so that they
+yield to the raylet and to every other process: run this on an otherwise idle machine, or the
+Ray rows measure the other work. Needs the [ray] extra for the Ray rows (skipped
 without it, in one line).
 """
 
@@ -75,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
         import ray
 
         ray.init(num_cpus=RAY_CPUS, include_dashboard=False, log_to_driver=False)
-    print(f"SB3 ({cfg.sb3_settings().algorithm}) of {args.config}: warm start on {len(labels)} labels,"
+    algorithm = cfg.sb3_settings().algorithm
+    print(f"SB3 ({algorithm}) of {args.config}: warm start on {len(labels)} labels,"
           f" then {args.trials} RL trials; {_cores()} cores here, Ray told {RAY_CPUS}\n")
     print("| layout | fit (s) | RL (s) | RL trials/s | vs 1 env | same policy as the local"
           " run |\n|---|---|---|---|---|---|")
