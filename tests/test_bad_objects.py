@@ -12,6 +12,7 @@ import csv
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -101,6 +102,27 @@ def test_a_trial_past_its_budget_is_diverged_saying_so(backend):
     assert outcome.error.startswith("trial exceeded its time budget of 1e-09 s")
     (fine,) = RigSetup(backend, trial=QUICK).grasp_trials(SPEC, [2.0])
     assert not fine.diverged
+
+
+# A stiff, light ellipsoid of the unseen family: 10 mm of palm travel into it blows the
+# simulation up, 2.4 mm lifts it (both at the displacement track's default trial).
+STIFF = ObjectSpec("ellipsoid", (0.0577, 0.0484, 0.0762), 0.0805, youngs_modulus_pa=1.49e6,
+                   retardation_time_s=1.31e-4, friction=0.6)
+
+
+def _timeless(outcomes):
+    return [replace(o, wall_time_s=0.0) for o in outcomes]
+
+
+def test_a_diverging_command_costs_only_its_own_trial():
+    rig = RigSetup("particles")
+    gentle, crushing = 0.0024, 0.01
+    alone = [rig.shake_trials(STIFF, [c], "displacement")[0][0] for c in (gentle, crushing)]
+    assert [o.outcome for o in alone] == ["success", "diverged"]
+    together, shakes = rig.shake_trials(STIFF, [gentle, crushing], "displacement")
+    assert _timeless(together) == _timeless(alone) and not shakes[0].diverged
+    assert _timeless(rig.grasp_trials(STIFF, [gentle, crushing], "displacement")) == _timeless(
+        [rig.grasp_trials(STIFF, [c], "displacement")[0] for c in (gentle, crushing)])
 
 
 def test_a_label_budget_running_out_in_a_trial_ends_the_label_not_the_trial():

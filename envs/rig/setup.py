@@ -96,9 +96,11 @@ class RigSetup:
         if self.supports_batching:
             rig = self.make_backend(batch_size=len(cmds))
             try:
-                return grasp_trial(rig, spec, cmds, control_mode, self.trial)
+                outcomes = grasp_trial(rig, spec, cmds, control_mode, self.trial)
             finally:
                 rig.close()
+            if not _one_diverged_for_all(outcomes):
+                return outcomes
         rig = self.make_backend()
         try:
             return [grasp_trial(rig, spec, c, control_mode, self.trial)[0] for c in cmds]
@@ -114,9 +116,11 @@ class RigSetup:
         if self.supports_batching:
             rig = self.make_backend(batch_size=len(cmds))
             try:
-                return shake_after_trial(rig, spec, cmds, control_mode, self.trial, shake)
+                batched = shake_after_trial(rig, spec, cmds, control_mode, self.trial, shake)
             finally:
                 rig.close()
+            if not _one_diverged_for_all(batched[0]):
+                return batched
         outcomes, shakes = [], []
         rig = self.make_backend()
         try:
@@ -163,3 +167,10 @@ class RigSetup:
 
         settings = self.backend_kwargs.get("settings") or BulletSettings()
         return bullet_static_stiffness_n_per_m(lattice, settings.bending_fraction)
+
+
+def _one_diverged_for_all(outcomes: Sequence[GraspOutcome]) -> bool:
+    """Whether a batched pass of several commands diverged: the copy that blew up ends the
+    pass for every copy, so each command is then tried alone and decides only its own
+    outcome (a crushing command must not cost the gentle ones beside it their result)."""
+    return len(outcomes) > 1 and any(o.diverged for o in outcomes)
