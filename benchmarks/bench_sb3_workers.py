@@ -31,12 +31,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.optional_extras import missing_extra  # noqa: E402
 from softgrasp.agents.sb3.regressor import SB3Regressor  # noqa: E402
-from softgrasp.envs.labels.executors import ExecutorSettings  # noqa: E402
+from softgrasp.envs.labels.executors import LOCAL, ExecutorSettings  # noqa: E402
 from softgrasp.envs.labels.oracle_labels import feasible, label_objects  # noqa: E402
 from softgrasp.envs.model.families import load_family  # noqa: E402
 from softgrasp.experiments.config import load_config  # noqa: E402
 
-LOCAL = ExecutorSettings()
 RAY = ExecutorSettings("ray", "local")
 # (name, n_envs, envs_per_worker, executor); the first is the reference of the ratios.
 LAYOUTS = [
