@@ -18,7 +18,7 @@ BENCHMARKS = sorted((ROOT / "benchmarks").glob("bench_*.py"))
 HELP_TIMEOUT_S = 120.0
 # The benchmarks with an optional extra: the module each needs and that extra's name.
 EXTRAS = {"bench_mujoco.py": ("mujoco", "mujoco"), "bench_ray.py": ("ray", "ray"),
-          "bench_fem_d.py": ("skfem", "fem")}
+          "bench_fem_d.py": ("skfem", "fem"), "bench_regions.py": ("skfem", "fem")}
 # Runs a benchmark as ``python benchmarks/NAME`` would, with one module made unimportable.
 _WITHOUT = textwrap.dedent(
     """

@@ -198,12 +198,17 @@ def _extruded(skfem: Any, tri: Any, y_m: np.ndarray) -> Any:
     return skfem.MeshTet(p, np.hstack([np.array(t) for t in tets]))
 
 
-def _axisymmetric_form(skfem: Any, lam: float, mu: float) -> Any:
-    """Linear elasticity in (x, r) coordinates for fields that do not depend on the angle."""
+def _axisymmetric_form(skfem: Any, lam: float, mu: float,
+                       core: tuple[float, float, float] = (0.0, 1.0, 0.0)) -> Any:
+    """Linear elasticity in (x, r) coordinates for fields that do not depend on the angle;
+    ``core`` = (fraction, modulus ratio, radius): a concentric core of that fraction of the
+    radius, that much stiffer."""
+    core_radius, ratio = core[0] * core[2], core[1]
 
     @skfem.BilinearForm
     def form(u: Any, v: Any, w: Any) -> Any:
         r = w.x[1]
+        scale = np.where(np.hypot(w.x[0], r) < core_radius, ratio, 1.0)
 
         def strains(f: Any) -> tuple[Any, Any, Any, Any]:
             g = f.grad
@@ -213,17 +218,35 @@ def _axisymmetric_form(skfem: Any, lam: float, mu: float) -> Any:
         fxx, frr, ftt, fxr = strains(v)
         normal = lam * (exx + err + ett) * (fxx + frr + ftt) \
             + 2 * mu * (exx * fxx + err * frr + ett * ftt)
-        return 2 * math.pi * r * (normal + 4 * mu * exr * fxr)
+        return 2 * math.pi * r * scale * (normal + 4 * mu * exr * fxr)
+
+    return form
+
+
+def _box_core_form(skfem: Any, lam: float, mu: float, core_half_m: list[float],
+                   ratio: float) -> Any:
+    """Linear elasticity with a centred box core of half-extents ``core_half_m``, ``ratio``
+    times as stiff."""
+    from skfem.helpers import ddot, div, sym_grad
+
+    @skfem.BilinearForm
+    def form(u: Any, v: Any, w: Any) -> Any:
+        inside = np.all([np.abs(w.x[a]) < core_half_m[a] for a in range(3)], axis=0)
+        scale = np.where(inside, ratio, 1.0)
+        return scale * (lam * div(u) * div(v) + 2.0 * mu * ddot(sym_grad(u), sym_grad(v)))
 
     return form
 
 
 def _problem(skfem: Any, shape: str, size: tuple[float, float, float], lam: float, mu: float,
-             cells_per_side: int, gaps: np.ndarray) -> _Problem:
+             cells_per_side: int, gaps: np.ndarray, core: tuple[float, float, float]
+             ) -> _Problem:
     half = [0.5 * s for s in size]
     h_far = max(size) / cells_per_side
     tol = 1e-9 * max(size)
     elastic = skfem.models.elasticity.linear_elasticity(lam, mu)
+    if shape == "box" and core[1] != 1.0:
+        elastic = _box_core_form(skfem, lam, mu, [core[0] * h for h in half], core[1])
     if shape == "box":
         axes = [np.linspace(0.0, hs, max(1, math.ceil(hs / h_far)) + 1) for hs in half]
         return _plate_problem(skfem, skfem.MeshTet.init_tensor(*axes), skfem.ElementTetP2(),
@@ -236,8 +259,9 @@ def _problem(skfem: Any, shape: str, size: tuple[float, float, float], lam: floa
     tri = _quarter_disk(skfem, radius, h_far, patch, cells_per_side)
     cut = _CANDIDATE_GAP_FACTOR * w_max
     if shape == "sphere":
-        return _plate_problem(skfem, tri, skfem.ElementTriP2(), _axisymmetric_form(skfem, lam, mu),
-                              tol, lambda q: np.abs(np.hypot(q[0], q[1]) - radius) < tol,
+        return _plate_problem(skfem, tri, skfem.ElementTriP2(),
+                              _axisymmetric_form(skfem, lam, mu, core), tol,
+                              lambda q: np.abs(np.hypot(q[0], q[1]) - radius) < tol,
                               radius, cut, (0, 1), 1.0)
     # Along the axis the field hardly varies but at the free end, where the line contact
     # ends: layers twice the far-field size, thinning out quadratically towards that end
@@ -327,19 +351,30 @@ def _contact_forces_n(problem: _Problem, plates: str, travels_m: np.ndarray) -> 
 
 def plate_force_curve_n(shape: str, size_m: Sequence[float], youngs_modulus_pa: float,
                         poisson_ratio: float, plates: str, gaps_m: Sequence[float],
-                        cells_per_side: int | None = None) -> np.ndarray:
+                        cells_per_side: int | None = None, core_fraction: float | None = None,
+                        core_modulus_ratio: float = 1.0) -> np.ndarray:
     """Force along x that one plate exerts, in N, at each gap reduction in ``gaps_m`` (m).
 
     ``cells_per_side`` (default ``DEFAULT_CELLS_PER_SIDE[shape]``): elements across the
     largest extent away from the contact, and across the contact radius of every gap asked
-    for (curved shapes). A box's force is exactly linear in the gap."""
+    for (curved shapes). A box's force is exactly linear in the gap. A box or a sphere may
+    hold a centred core, its own shape at ``core_fraction`` of its extents,
+    ``core_modulus_ratio`` times as stiff (the modulus is read at each quadrature point)."""
     if cells_per_side is None:
         cells_per_side = DEFAULT_CELLS_PER_SIDE.get(shape, 8)
     size = _check(shape, size_m, youngs_modulus_pa, poisson_ratio, plates, cells_per_side)
     gaps = _check_gaps(gaps_m, size)
     skfem = _skfem()
     lam, mu = skfem.models.elasticity.lame_parameters(youngs_modulus_pa, poisson_ratio)
-    problem = _problem(skfem, shape, size, lam, mu, cells_per_side, gaps)
+    core = (0.0, 1.0, 0.5 * size[0])  # (fraction, modulus ratio, radius)
+    if core_fraction is not None:
+        if shape == "cylinder":
+            raise ValueError(f"core_fraction={core_fraction!r}: a core is modelled in the"
+                             " box and the sphere, not a cylinder")
+        check_range("core_fraction", core_fraction, Bounds(0.0, 1.0, False, False))
+        check_range("core_modulus_ratio", core_modulus_ratio, POSITIVE)
+        core = (float(core_fraction), float(core_modulus_ratio), 0.5 * size[0])
+    problem = _problem(skfem, shape, size, lam, mu, cells_per_side, gaps, core)
     if shape == "box":
         return _glued_force_n(problem, plates, 0.5) * gaps
     order = np.argsort(gaps)
@@ -350,11 +385,14 @@ def plate_force_curve_n(shape: str, size_m: Sequence[float], youngs_modulus_pa: 
 
 def plate_stiffness_n_per_m(shape: str, size_m: Sequence[float], youngs_modulus_pa: float,
                             poisson_ratio: float, plates: str = "bonded",
-                            cells_per_side: int | None = None, gap_m: float = 1e-3) -> float:
+                            cells_per_side: int | None = None, gap_m: float = 1e-3,
+                            core_fraction: float | None = None,
+                            core_modulus_ratio: float = 1.0) -> float:
     """The deformability D, N/m: plate force over gap reduction.
 
     For the box it is the small-strain slope, independent of ``gap_m``; for the curved shapes
-    it is the secant F / delta at the gap reduction ``gap_m`` (m)."""
+    it is the secant F / delta at the gap reduction ``gap_m`` (m). ``core_fraction`` and
+    ``core_modulus_ratio``: a stiffer core (:func:`plate_force_curve_n`)."""
     force = plate_force_curve_n(shape, size_m, youngs_modulus_pa, poisson_ratio, plates,
-                                [gap_m], cells_per_side)
+                                [gap_m], cells_per_side, core_fraction, core_modulus_ratio)
     return float(force[0]) / gap_m

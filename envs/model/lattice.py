@@ -32,6 +32,7 @@ from scipy.sparse.csgraph import connected_components
 
 from softgrasp.envs.model import lattice_budget as budget
 from softgrasp.envs.model import lattice_export
+from softgrasp.envs.model.generic import regions
 from softgrasp.envs.model.lattice_export import lookup_grid as _lookup_grid
 from softgrasp.envs.model.lattice_rigidity import REASONS, dropped_note, held_particles
 from softgrasp.envs.model.materials import has_whole_cell, spring_constants
@@ -53,6 +54,8 @@ DEFAULT_MAX_DROPPED_FRACTION = 0.1
 # of 9's (docs/materials.md) at the paper tracks' particle counts; an even count of cells,
 # so a sphere meets the palms at its poles. min_layers and min_particles refine it.
 MATERIAL_CELLS_ACROSS = 2
+# Cells across an object's thinnest region (a core, a wall, a layer) at the default spacing.
+REGION_CELLS_ACROSS = 2
 _DROPPED_FRACTION_RANGE = Bounds(0.0, 1.0, True, False)
 # Explicit integration of a mass-spring network is only trusted well below the period
 # T0 = sqrt(m/k) (the paper's dt << T0); dt <= T0/10 (docs/measurements.md, 'Design notes').
@@ -83,7 +86,10 @@ class Lattice:
         rest_lengths: (S,) rest length l0 of each spring, m.
         spring_set: (S,) index into ``SPRING_SETS`` naming each spring's set.
         alpha_m: lattice spacing.
-        particle_mass_kg: m of every particle (the object's mass / N).
+        particle_mass_kg: m of every particle (the object's mass / N); their mean when
+            ``particle_masses_kg`` is given.
+        particle_masses_kg: (N,) each particle's mass where they differ (an object with
+            regions of their own density, ``envs/model/generic/regions.py``), else None.
         spring_stiffness_n_per_m, spring_damping_n_s_per_m: the paper's k and mu of every
             spring; in the material and target modes the largest k and the mu of its spring.
         spring_k_n_per_m, spring_mu_n_s_per_m: (S,) k and mu of each spring
@@ -117,6 +123,7 @@ class Lattice:
     spring_k_n_per_m: np.ndarray | None = None
     spring_mu_n_s_per_m: np.ndarray | None = None
     modulus_pa: float | None = None
+    particle_masses_kg: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name, value in (("spring_k_n_per_m", self.spring_stiffness_n_per_m),
@@ -128,6 +135,20 @@ class Lattice:
     def uniform_springs(self) -> bool:
         """Whether every spring has the same k and mu (the paper's model)."""
         return self.modulus_pa is None
+
+    @property
+    def masses_kg(self) -> np.ndarray:
+        """(N,) each particle's mass, kg."""
+        if self.particle_masses_kg is None:
+            return np.full(self.num_particles, self.particle_mass_kg)
+        return self.particle_masses_kg
+
+    @property
+    def lightest_particle_kg(self) -> float:
+        """The smallest particle mass (the step bound's), kg."""
+        if self.particle_masses_kg is None:
+            return self.particle_mass_kg
+        return float(self.particle_masses_kg.min())
 
     @property
     def num_particles(self) -> int:
@@ -154,7 +175,7 @@ class Lattice:
 
     def oscillation_period_s(self) -> float:
         """The paper's T0 = sqrt(m / k) of one particle on one spring (the stiffest)."""
-        return math.sqrt(self.particle_mass_kg / self.spring_stiffness_n_per_m)
+        return math.sqrt(self.lightest_particle_kg / self.spring_stiffness_n_per_m)
 
     def max_stable_dt_s(self) -> float:
         """Largest explicit timestep this lattice accepts: T0 / 10."""
@@ -332,7 +353,11 @@ def _default_alpha(spec: ObjectSpec, particle_mass_kg: float, min_layers: int) -
     mass (the particle mass is mass / N in every mode)."""
     if spec.stiffness_mode == "paper":
         return budget.density_alpha(spec, particle_mass_kg, min_layers)
-    return min(spec.size_m[0] / MATERIAL_CELLS_ACROSS, min(spec.size_m) / (min_layers - 1))
+    alpha = min(spec.size_m[0] / MATERIAL_CELLS_ACROSS, min(spec.size_m) / (min_layers - 1))
+    if spec.regions:  # an even count of cells across x, as MATERIAL_CELLS_ACROSS
+        fine = regions.finest_feature_m(spec) / REGION_CELLS_ACROSS
+        alpha = min(alpha, spec.size_m[0] / (2 * math.ceil(spec.size_m[0] / (2 * fine))))
+    return alpha
 
 
 def _whole_cells(spec: ObjectSpec, alpha_m: float, rounding) -> float:
@@ -380,12 +405,16 @@ def _build(spec: ObjectSpec, alpha_m: float, g: _Grid) -> Lattice:
     )
     if spec.stiffness_mode == "paper":
         return lattice
-    c = spring_constants(lattice, SPRING_SETS)
-    stiffest = int(np.argmax(c.stiffness_n_per_m))
-    return replace(lattice, spring_k_n_per_m=c.stiffness_n_per_m,
-                   spring_mu_n_s_per_m=c.damping_n_s_per_m, modulus_pa=c.modulus_pa,
-                   spring_stiffness_n_per_m=float(c.stiffness_n_per_m[stiffest]),
-                   spring_damping_n_s_per_m=float(c.damping_n_s_per_m[stiffest]))
+    masses = None
+    if spec.regions:
+        k, mu, masses, modulus = regions.lattice_constants(lattice, g.pts, SPRING_SETS)
+    else:
+        c = spring_constants(lattice, SPRING_SETS)
+        k, mu, modulus = c.stiffness_n_per_m, c.damping_n_s_per_m, c.modulus_pa
+    stiffest = int(np.argmax(k))
+    return replace(lattice, spring_k_n_per_m=k, spring_mu_n_s_per_m=mu, modulus_pa=modulus,
+                   spring_stiffness_n_per_m=float(k[stiffest]),
+                   spring_damping_n_s_per_m=float(mu[stiffest]), particle_masses_kg=masses)
 
 
 def _shifted(lookup: np.ndarray, idx: np.ndarray, off: tuple[int, int, int]) -> np.ndarray:

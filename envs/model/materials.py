@@ -45,6 +45,7 @@ tan(delta) = 2 pi f tau), or the tau that gives a target object damping
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -103,22 +104,36 @@ def set_constants_n_per_m(alpha_m: float, youngs_modulus_pa: float, poisson_rati
     return out
 
 
-def cell_weights(grid_index: np.ndarray, springs: np.ndarray) -> tuple[np.ndarray, int]:
+def cell_weights(grid_index: np.ndarray, springs: np.ndarray,
+                 cell_value: Callable[[np.ndarray], np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, int]:
     """(S,) share of each spring's cells that are whole cells of the lattice (at least one
     cell's worth), and the number of whole cells. A spring's cells are those its segment
-    lies on: 4 for an axis spring, 2 for a face diagonal, 1 for a body diagonal."""
+    lies on: 4 for an axis spring, 2 for a face diagonal, 1 for a body diagonal.
+
+    ``cell_value`` maps cells, by the grid index (M, 3) of their lowest corner, to a value
+    each (a modulus): the share then sums their values instead of counting them, and a
+    spring in no whole cell takes the value of the cell at its lowest corner."""
     whole = _whole_cells(grid_index)
     a, b = grid_index[springs[:, 0]], grid_index[springs[:, 1]]
     lo, span = np.minimum(a, b), np.abs(a - b)
     free = span == 0
     present = np.zeros(len(springs))
     total = np.zeros(len(springs))
+    counted = np.zeros(len(springs))
     for shift in itertools.product((-1, 0), repeat=3):
         s = np.asarray(shift)
         ok = np.all(free | (s == 0), axis=1)  # shift only along the spring's free axes
         corner = lo + s + 1
         total += ok
-        present += ok & whole[tuple(corner.T)]
+        if cell_value is None:
+            present += ok & whole[tuple(corner.T)]
+        else:
+            inside = ok & whole[tuple(corner.T)]
+            counted += inside
+            present += np.where(inside, cell_value(lo + s), 0.0)
+    if cell_value is not None:
+        return np.where(counted > 0, present, cell_value(lo)) / total, int(whole.sum())
     return np.maximum(present, 1.0) / total, int(whole.sum())
 
 
@@ -143,12 +158,16 @@ def has_whole_cell(grid_index: np.ndarray) -> bool:
 
 def material_constants(grid_index: np.ndarray, springs: np.ndarray, spring_set: np.ndarray,
                        set_names: tuple[str, ...], alpha_m: float, object_volume_m3: float,
-                       youngs_modulus_pa: float, poisson_ratio: float) -> np.ndarray:
-    """(S,) spring stiffnesses, N/m, of a lattice read as the material (E, nu)."""
+                       youngs_modulus_pa: float, poisson_ratio: float,
+                       cell_modulus: Callable[[np.ndarray], np.ndarray] | None = None
+                       ) -> np.ndarray:
+    """(S,) spring stiffnesses, N/m, of a lattice read as the material (E, nu); with
+    ``cell_modulus`` (``cell_weights``' ``cell_value``, Pa), each cell of its own modulus
+    times ``youngs_modulus_pa``."""
     present = tuple(set_names[i] for i in np.unique(spring_set))
     per_set = set_constants_n_per_m(alpha_m, youngs_modulus_pa, poisson_ratio, present)
     k = np.array([per_set.get(name, 0.0) for name in set_names])[spring_set]
-    weights, n_cells = cell_weights(grid_index, springs)
+    weights, n_cells = cell_weights(grid_index, springs, cell_modulus)
     if n_cells == 0:
         raise ValueError(f"alpha_m={alpha_m:g} leaves no whole lattice cell in the object;"
                          " the material mode needs one: use a smaller lattice_spacing_m")

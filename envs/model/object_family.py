@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from softgrasp.envs.model.generic.regions import Region, parse_regions
 from softgrasp.envs.model.objects import (
     _FRICTION_RANGE,
     MATERIAL_DAMPING_FIELDS,
@@ -115,6 +116,9 @@ class ObjectFamily:
     retardation_time_s: Range | None = None
     target_damping_n_s_per_m: Range | None = None
     poisson_ratio: Range | None = None
+    regions: tuple[Region, ...] | None = None
+    """Parts of their own material in every object drawn, as given (``ObjectSpec.regions``);
+    they draw nothing, so a family's stream is the same with and without them."""
 
     def __post_init__(self) -> None:
         given = [f for f in STIFFNESS_FIELDS if getattr(self, f) is not None]
@@ -162,6 +166,8 @@ class ObjectFamily:
         for key in ("nominal_friction", "allow_implausible"):
             if key in data:
                 kwargs[key] = data[key]
+        if "regions" in data:
+            kwargs["regions"] = parse_regions(data["regions"])
         paths = data.get("mesh_paths", ())
         base = base_dir or OBJECTS_DIR
         kwargs["mesh_paths"] = tuple(
@@ -200,5 +206,5 @@ class ObjectFamily:
             drawn[name] = getattr(self, name).sample(rng)
         if self.poisson_ratio is not None:
             drawn["poisson_ratio"] = self.poisson_ratio.sample(rng)
-        return ObjectSpec(shape=shape, size_m=size, mesh_path=mesh_path,
+        return ObjectSpec(shape=shape, size_m=size, mesh_path=mesh_path, regions=self.regions,
                           allow_implausible=self.allow_implausible, **drawn).check_plausible()

@@ -16,7 +16,8 @@ does to the lattice's springs is in ``envs/model/materials.py``):
 
 Damping likewise: ``spring_damping_n_s_per_m`` (paper mode), or ``retardation_time_s`` /
 ``target_damping_n_s_per_m`` (the other two). ``lattice_spacing_m`` sets the resolution,
-a numerical setting, instead of the density rule.
+a numerical setting, instead of the density rule. In the material mode, ``regions`` lists
+parts of their own material (``envs/model/generic/regions.py``).
 
 Axes, shared by every module: the palms squeeze along x, the lift raises along z, and the
 long axis of cylinders and capsules lies along y (perpendicular to both).
@@ -37,6 +38,8 @@ from typing import Any
 import numpy as np
 
 from softgrasp.envs.model import meshes
+from softgrasp.envs.model.generic import regions as object_regions
+from softgrasp.envs.model.generic.regions import Region
 from softgrasp.envs.model.materials import DEFAULT_POISSON, REPRESENTABLE_POISSON
 from softgrasp.envs.util.validation import NON_NEGATIVE, POSITIVE, Bounds, check_range
 
@@ -64,7 +67,7 @@ MATERIAL_DAMPING_FIELDS = ("retardation_time_s", "target_damping_n_s_per_m")
 # the content hash (and label cache key) it had before they existed.
 _OPTIONAL_FIELDS = ("spring_stiffness_n_per_m", "youngs_modulus_pa", "poisson_ratio",
                     "target_deformability_n_per_m", *MATERIAL_DAMPING_FIELDS,
-                    "lattice_spacing_m")
+                    "lattice_spacing_m", "regions")
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,9 @@ class ObjectSpec:
     lattice_spacing_m: float | None = None
     """The lattice spacing alpha, m, instead of the density rule's (a numerical setting; in
     the material and target modes it is rounded so that x spans whole cells)."""
+    regions: tuple[Region, ...] | None = None
+    """Material mode: parts of their own material, modulus and density (a core, a shell, a
+    layer: ``envs/model/generic/regions.py``); None for a homogeneous object."""
 
     def __post_init__(self) -> None:
         if self.shape not in SHAPES:
@@ -116,6 +122,9 @@ class ObjectSpec:
         object.__setattr__(self, "size_m", tuple(float(s) for s in size))
         check_range("mass_kg", self.mass_kg, POSITIVE)
         self._check_stiffness()
+        object.__setattr__(self, "regions", object_regions.parse_regions(self.regions))
+        if self.regions:
+            object_regions.check_spec(self)
         check_range("spring_damping_n_s_per_m", self.spring_damping_n_s_per_m, NON_NEGATIVE)
         check_range("friction", self.friction, _FRICTION_RANGE)
         check_range("strain_limit", self.strain_limit, _STRAIN_LIMIT_RANGE)
@@ -267,6 +276,8 @@ class ObjectSpec:
         d["size_m"] = list(self.size_m)
         if not self.allow_implausible:
             del d["allow_implausible"]
+        if self.regions:
+            d["regions"] = [r.to_dict() for r in self.regions]
         for name in _OPTIONAL_FIELDS:
             if d[name] is None:
                 del d[name]

@@ -268,7 +268,7 @@ def ground_sag_m(
         n_dof, bottom, 2, normal_contact_stiffness_n_per_m, tangential_contact_stiffness_n_per_m
     )
     load = np.zeros(n_dof)
-    load[2::3] = -lattice.particle_mass_kg * gravity_m_s2
+    load[2::3] = -lattice.masses_kg * gravity_m_s2
     system = (k + kp).tocsc()
     try:
         u = _solve(system, load)

@@ -169,8 +169,12 @@ class BulletBackend(CameraViews):
         """Build the world: object at rest on the ground, palms open clear of it, lift at 0.
 
         Raises ``ValueError`` before any step if an explicit ``dt_s`` is above the stable
-        bound for this object.
+        bound for this object, or if it has regions of their own material.
         """
+        if spec.regions:
+            raise ValueError("an object with regions needs a mass and a stiffness per particle"
+                             " and per spring; PyBullet's soft body shares one of each among"
+                             " its nodes and links: use backend='particles'")
         lat = discretize(spec) if lattice is None else lattice
         if lat.spec != spec:
             raise ValueError("lattice.spec differs from spec; pass the lattice of this spec")

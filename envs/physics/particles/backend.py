@@ -1,5 +1,4 @@
-"""The particle backend: :class:`ParticleBackend`, the model of this package's docstring on
-the two-palm rig, B copies at once."""
+"""The particle backend: :class:`ParticleBackend`, this package's model, B copies at once."""
 
 from __future__ import annotations
 
@@ -427,7 +426,9 @@ class ParticleBackend:
     def kinetic_energy_j(self) -> np.ndarray:
         """(B,) kinetic energy of the particles, J."""
         self._require_reset()
-        return 0.5 * self.lattice.particle_mass_kg * (self._state.vel**2).sum(axis=(0, 1))
+        if self.lattice.particle_masses_kg is None:  # the one-mass sum, as it always was
+            return 0.5 * self.lattice.particle_mass_kg * (self._state.vel**2).sum(axis=(0, 1))
+        return 0.5 * np.einsum("n,cnb->b", self.lattice.particle_masses_kg, self._state.vel**2)
 
     def spring_energy_j(self) -> np.ndarray:
         """(B,) elastic energy stored in the springs, sum of k (|d| - l0)^2 / 2, J."""

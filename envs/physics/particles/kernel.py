@@ -67,7 +67,7 @@ class Springs(NamedTuple):
 class Environment(NamedTuple):
     """Gravity and the penalty contacts every particle feels."""
 
-    mass: float  # Particle mass, kg
+    masses: np.ndarray  # (N,) particle masses, kg
     gravity: float  # m/s^2 along -z
     kc: float  # Normal penalty stiffness, N/m
     cn: float  # Normal contact damping, N s/m
@@ -190,7 +190,7 @@ def _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock
     # by tests/test_particles.py).
     pos, vel, frc = state
     si, sj, rest, k, mu, tmp = springs
-    mass, gravity, kc, cn, kt, ct, mu_palm, mu_ground = env
+    masses, gravity, kc, cn, kt, ct, mu_palm, mu_ground = env
     g_anchor, g_on, p_anchor, p_on = anchors
     palm_x, palm_v, mode, target_x, palm_speed, f_from, f_to, f_t0, f_ramp, palm_mass, palm_c = (
         palms
@@ -200,14 +200,17 @@ def _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock
     vmax, bbox_limit, palm_limit = limits
     t0, dt, n_steps, symplectic = clock
     n = pos.shape[1]
-    inv_m = 1.0 / mass
     vmax2 = vmax * vmax
     lo = np.empty((3, n_batch))
     hi = np.empty((3, n_batch))
     fastest2 = np.empty(n_batch)
     total2 = np.empty(n_batch)
-    weight = mass * gravity
-    dt_m = dt * inv_m
+    # Per particle, in the order the one-mass kernel computed them: the same bits.
+    weight = np.empty(n)
+    dt_m = np.empty(n)
+    for i in range(n):
+        weight[i] = masses[i] * gravity
+        dt_m[i] = dt * (1.0 / masses[i])
     for step in range(n_steps):
         t = t0 + step * dt
         # Lift kinematics at t (minimum jerk, base.lift_profile) and palm x speeds.
@@ -242,7 +245,7 @@ def _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock
                 vz = vel[2, i, b]
                 fx = 0.0
                 fy = 0.0
-                fz = -weight
+                fz = -weight[i]
                 # Ground: normal +z, friction in x, y against a fixed anchor.
                 pen = -z
                 if pen > 0.0:
@@ -310,7 +313,7 @@ def _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock
                 v2 = 0.0
                 for c in range(3):
                     v_old = vel[c, i, b]
-                    v_new = v_old + frc[c, i, b] * dt_m
+                    v_new = v_old + frc[c, i, b] * dt_m[i]
                     x_new = pos[c, i, b] + (v_new if symplectic else v_old) * dt
                     vel[c, i, b] = v_new
                     pos[c, i, b] = x_new

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
 import scipy.sparse.linalg as spla
 
 from softgrasp.envs.model.lattice import Lattice
@@ -180,8 +181,14 @@ class Derived:
         return f"min of T0/10 = {self.dt_ref:g} s and {bound}"
 
 
-def largest_stiffness_eigenvalue(lattice: Lattice) -> float:
+def largest_stiffness_eigenvalue(lattice: Lattice, masses_kg: np.ndarray | None = None
+                                 ) -> float:
+    """The stiffness matrix's largest eigenvalue, N/m; with ``masses_kg`` (N,), that of
+    M^-1/2 K M^-1/2 instead, 1/s^2 (omega_max^2 of unequal particles)."""
     k = assemble_stiffness(lattice)
+    if masses_kg is not None:
+        scale = scipy.sparse.diags(np.repeat(1.0 / np.sqrt(masses_kg), 3))
+        k = (scale @ k @ scale).tocsr()
     if k.shape[0] <= _DENSE_EIG_MAX_DOF:
         return float(scipy.linalg.eigvalsh(k.toarray())[-1])
     return float(spla.eigsh(k, k=1, which="LA", tol=_EIG_TOL, return_eigenvectors=False)[0])
@@ -195,10 +202,14 @@ def step_bound(omega2: float, gamma: float, ratio: float) -> float:
 def derive(lattice: Lattice, settings: ParticleSettings, gravity: float) -> Derived:
     """Contact stiffness and damping, the stability bound's omega^2 and gamma, the static
     sag under ``gravity`` (None without a solvable one) of ``lattice``."""
-    m = lattice.particle_mass_kg
+    # Unequal particles (regions of their own density): contacts and the step answer to
+    # the lightest, the springs' omega_max to the mass-weighted eigenproblem.
+    m = lattice.lightest_particle_kg
     k = lattice.spring_stiffness_n_per_m
-    lam_k = largest_stiffness_eigenvalue(lattice)
-    lambda_s = lam_k / m
+    if lattice.particle_masses_kg is None:
+        lambda_s = largest_stiffness_eigenvalue(lattice) / m
+    else:
+        lambda_s = largest_stiffness_eigenvalue(lattice, lattice.particle_masses_kg)
     dt_ref = lattice.max_stable_dt_s()
     r = settings.stability_ratio
     frac = settings.tangential_stiffness_fraction
@@ -228,7 +239,10 @@ def derive(lattice: Lattice, settings: ParticleSettings, gravity: float) -> Deri
     ct = 2.0 * zeta * math.sqrt(kt * m)
     omega2 = lambda_s + (kc + kt) / m
     # The springs' damping matrix is (mu / k) times their stiffness matrix (same geometry).
-    gamma = lambda_s * lattice.spring_damping_n_s_per_m / k + (cn + ct) / m
+    tau = lattice.spring_damping_n_s_per_m / k
+    if lattice.spec.regions:  # regions' own retardation times: the longest bounds the step
+        tau = float(np.max(lattice.spring_mu_n_s_per_m / lattice.spring_k_n_per_m))
+    gamma = lambda_s * tau + (cn + ct) / m
     minus, plus = plate_contact_sets(lattice)
     sag = ground_sag_m(lattice, gravity, kc, kt) if gravity > 0.0 else None
     return Derived(
@@ -245,6 +259,7 @@ def same_lattice(a: Lattice, b: Lattice) -> bool:
         and a.spring_damping_n_s_per_m == b.spring_damping_n_s_per_m
         and a.spring_stiffness_n_per_m == b.spring_stiffness_n_per_m
         and a.particle_mass_kg == b.particle_mass_kg
+        and np.array_equal(a.masses_kg, b.masses_kg)
         and np.array_equal(a.points, b.points)
         and np.array_equal(a.spring_k_n_per_m, b.spring_k_n_per_m)
         and np.array_equal(a.spring_mu_n_s_per_m, b.spring_mu_n_s_per_m)

@@ -2,8 +2,8 @@
 
 Every spring s = (i, j) adds ``g d`` to particle i and ``-g d`` to particle j, with
 d = x_j - x_i and g = [k (|d| - l0) + mu (v_rel . d)/|d|] / |d| (the paper's u_ij), k and mu
-the spring's own (``k[s]``, ``mu[s]``: one value on every spring in the paper's model). mu is
-zero on every spring or on none (``state.allocate`` checks it), so ``mu[0]`` says which. The
+the spring's own (``k[s]``, ``mu[s]``: one value on every spring in the paper's model).
+``mu[0]`` is zero only when every mu is (``state.allocate`` orders the springs so). The
 forces are scattered in spring order, so the same inputs give bitwise identical results.
 Which loop runs depends on the batch size B (``particle_kernel.SIMD_MIN_BATCH``):
 

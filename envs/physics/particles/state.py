@@ -40,17 +40,19 @@ def allocate(lattice: Lattice, d: Derived, s: ParticleSettings, b: int, dt_s: fl
         vel=np.zeros((3, n, b)),
         frc=np.zeros((3, n, b)),
     )
+    order = _spring_order(lattice.spring_mu_n_s_per_m)
     springs = kernel.Springs(
-        si=np.ascontiguousarray(lattice.springs[:, 0], dtype=np.int32),
-        sj=np.ascontiguousarray(lattice.springs[:, 1], dtype=np.int32),
-        rest=np.ascontiguousarray(lattice.rest_lengths, dtype=np.float64),
-        k=np.ascontiguousarray(lattice.spring_k_n_per_m, dtype=np.float64),
-        mu=_damping(lattice),
+        si=np.ascontiguousarray(lattice.springs[order, 0], dtype=np.int32),
+        sj=np.ascontiguousarray(lattice.springs[order, 1], dtype=np.int32),
+        rest=np.ascontiguousarray(lattice.rest_lengths[order], dtype=np.float64),
+        k=np.ascontiguousarray(lattice.spring_k_n_per_m[order], dtype=np.float64),
+        mu=np.ascontiguousarray(lattice.spring_mu_n_s_per_m[order], dtype=np.float64),
         tmp=np.zeros((3, b)),
     )
     mu_ground = lattice.spec.friction if s.ground_friction is None else s.ground_friction
     env = kernel.Environment(
-        mass=float(lattice.particle_mass_kg), gravity=gravity_m_s2, kc=d.kc, cn=d.cn,
+        masses=np.ascontiguousarray(lattice.masses_kg, dtype=np.float64),
+        gravity=gravity_m_s2, kc=d.kc, cn=d.cn,
         kt=d.kt, ct=d.ct, mu_palm=float(lattice.spec.friction), mu_ground=float(mu_ground),
     )
     # The static sag was solved with the bottom layer tied to anchors at rest: lay them.
@@ -66,7 +68,8 @@ def allocate(lattice: Lattice, d: Derived, s: ParticleSettings, b: int, dt_s: fl
         anchors.g_on[bottom_contact_set(lattice)] = 1
     width = float(np.ptp(lattice.points[:, 0]))
     extent = float(np.ptp(lattice.points, axis=0).max())
-    m_obj = lattice.particle_mass_kg * n
+    m_obj = lattice.particle_mass_kg * n if lattice.particle_masses_kg is None else float(
+        lattice.particle_masses_kg.sum())
     palm_mass = s.palm_mass_ratio * m_obj
     k_est = 2.0 * _mean_stiffness(lattice) * max(d.n_face, 1)
     palms = kernel.Palms(
@@ -90,12 +93,15 @@ def allocate(lattice: Lattice, d: Derived, s: ParticleSettings, b: int, dt_s: fl
                         width * (1.0 + 2.0 * s.open_clearance_fraction))
 
 
-def _damping(lattice: Lattice) -> np.ndarray:
-    """(S,) spring dampers; the kernel reads ``mu[0]`` for all of them being zero."""
-    mu = np.ascontiguousarray(lattice.spring_mu_n_s_per_m, dtype=np.float64)
-    if len(mu) and (mu[0] == 0.0) != bool(np.all(mu == 0.0)):
-        raise ValueError("the springs' damping must be zero on every spring or on none")
-    return mu
+def _spring_order(mu: np.ndarray) -> np.ndarray:
+    """The springs' order in the kernel: the lattice's, except that a damped spring comes
+    first when some are damped and the first is not (regions with and without damping):
+    the kernel reads ``mu[0] == 0`` as every spring being undamped."""
+    order = np.arange(len(mu))
+    damped = np.flatnonzero(mu != 0.0)
+    if len(damped) and mu[0] == 0.0:
+        order = np.concatenate([damped[:1], np.delete(order, damped[0])])
+    return order
 
 
 def _mean_stiffness(lattice: Lattice) -> float:
