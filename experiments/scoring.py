@@ -87,7 +87,7 @@ def _lost_pass(job: Pass, exc: BaseException) -> tuple[list[GraspOutcome], list[
     (it gave no outcome), with the reason, rather than stopping the evaluation."""
     why = f"the worker failed: {type(exc).__name__}: {str(exc).strip()[:_REASON_CHARS]}"
     return ([GraspOutcome("diverged", float(c), job[2], math.nan, math.nan, 0.0, math.nan,
-                          0.0, 0.0, math.nan, why) for c in job[1]],
+                          0.0, 0.0, math.nan, error=why) for c in job[1]],
             [ShakeResult(0.0, math.nan, 0.0) for _ in job[1]])
 
 

@@ -17,7 +17,8 @@ does to the lattice's springs is in ``envs/model/materials.py``):
 Damping likewise: ``spring_damping_n_s_per_m`` (paper mode), or ``retardation_time_s`` /
 ``target_damping_n_s_per_m`` (the other two). ``lattice_spacing_m`` sets the resolution,
 a numerical setting, instead of the density rule. In the material mode, ``regions`` lists
-parts of their own material (``envs/model/generic/regions.py``).
+parts of their own material (``envs/model/generic/regions.py``); in any mode the springs may
+stiffen and yield (``envs/model/generic/spring_laws.py``).
 
 Axes, shared by every module: the palms squeeze along x, the lift raises along z, and the
 long axis of cylinders and capsules lies along y (perpendicular to both).
@@ -39,6 +40,7 @@ import numpy as np
 
 from softgrasp.envs.model import meshes
 from softgrasp.envs.model.generic import regions as object_regions
+from softgrasp.envs.model.generic import spring_laws
 from softgrasp.envs.model.generic.regions import Region
 from softgrasp.envs.model.materials import DEFAULT_POISSON, REPRESENTABLE_POISSON
 from softgrasp.envs.util.validation import NON_NEGATIVE, POSITIVE, Bounds, check_range
@@ -67,7 +69,7 @@ MATERIAL_DAMPING_FIELDS = ("retardation_time_s", "target_damping_n_s_per_m")
 # the content hash (and label cache key) it had before they existed.
 _OPTIONAL_FIELDS = ("spring_stiffness_n_per_m", "youngs_modulus_pa", "poisson_ratio",
                     "target_deformability_n_per_m", *MATERIAL_DAMPING_FIELDS,
-                    "lattice_spacing_m", "regions")
+                    "lattice_spacing_m", "regions", *spring_laws.FIELDS)
 
 
 @dataclass(frozen=True)
@@ -110,6 +112,12 @@ class ObjectSpec:
     regions: tuple[Region, ...] | None = None
     """Material mode: parts of their own material, modulus and density (a core, a shell, a
     layer: ``envs/model/generic/regions.py``); None for a homogeneous object."""
+    stiffening_strain: float | None = None
+    """Compressive spring strain past which a spring stiffens (``spring_laws.py``)."""
+    stiffening_ratio: float | None = None
+    """How much stiffer a spring is past ``stiffening_strain``."""
+    yield_strain: float | None = None
+    """Elastic spring strain past which a spring's rest length moves for good."""
 
     def __post_init__(self) -> None:
         if self.shape not in SHAPES:
@@ -125,6 +133,7 @@ class ObjectSpec:
         object.__setattr__(self, "regions", object_regions.parse_regions(self.regions))
         if self.regions:
             object_regions.check_spec(self)
+        spring_laws.check_spec(self)
         check_range("spring_damping_n_s_per_m", self.spring_damping_n_s_per_m, NON_NEGATIVE)
         check_range("friction", self.friction, _FRICTION_RANGE)
         check_range("strain_limit", self.strain_limit, _STRAIN_LIMIT_RANGE)

@@ -59,6 +59,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from softgrasp.envs.model.generic.spring_laws import stiffened
+
 if TYPE_CHECKING:  # a type only: the lattice imports this module (lattice_rigidity)
     from softgrasp.envs.model.lattice import Lattice
 
@@ -204,7 +206,7 @@ def _spring_forces(lattice: Lattice, pos: np.ndarray) -> tuple[np.ndarray, sp.cs
     length = np.linalg.norm(d, axis=1)
     n = d / length[:, None]
     k = _spring_k(lattice)
-    tension = k * (length - lattice.rest_lengths)
+    tension, k = stiffened(lattice, length, k * (length - lattice.rest_lengths), k)
     force = np.zeros_like(pos)
     np.add.at(force, i, tension[:, None] * n)
     np.add.at(force, j, -tension[:, None] * n)

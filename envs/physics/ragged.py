@@ -109,8 +109,9 @@ def split_copies(job: tuple, bounds: list[tuple[int, int]]) -> tuple:
         groups = []
         for name, group in zip(_GROUPS, job, strict=True):
             if name == "springs":
-                si, sj, rest, k, mu, tmp = group
-                groups.append((si, sj, rest, k, mu, np.zeros((3, stop - start))))
+                si, sj, rest, k, mu, tmp, knee, k_extra, yield_len, plastic = group
+                groups.append((si, sj, rest, k, mu, np.zeros((3, stop - start)), knee, k_extra,
+                               yield_len, _cut(plastic, start, stop)))
             elif name in ("state", "anchors", "palms", "lift", "sensing"):
                 groups.append(tuple(_cut(v, start, stop) for v in group))
             else:
@@ -127,6 +128,8 @@ def merge_copies(job: tuple, chunks: tuple, bounds: list[tuple[int, int]]) -> No
                 for w, p in zip(whole, part, strict=True):
                     if isinstance(w, np.ndarray):
                         w[..., start:stop] = p
+            elif name == "springs":  # the plastic rest-length changes, per copy
+                whole[-1][..., start:stop] = part[-1]
 
 
 def combine(done: np.ndarray, code: np.ndarray, copy: np.ndarray, value: np.ndarray,

@@ -5,7 +5,7 @@ Outcomes, judged in this order:
 | outcome | when |
 |---|---|
 | ``diverged`` | the simulation blew up, or ran past ``time_budget_s``; ``error`` says which |
-| ``crushed`` | the squeeze strain exceeded ``spec.strain_limit`` while the object was held |
+| ``crushed`` | its squeeze strain (a yielding object: damage) passed ``spec.strain_limit``, held |
 | ``dropped`` | the object rose less than ``drop_fraction``·h |
 | ``slipped`` | it rose, but trails the palms by more than ``slip_tolerance_m`` |
 | ``success`` | it rose with the palms and was held |
@@ -15,6 +15,10 @@ is not a squeezed one). "Held": every reading before the lift, and each lift or 
 reading until the object first trails the palms by more than ``slip_tolerance_m``. A grasp
 that loses the object lets force-mode palms close on what is left between them: that
 strain comes after the loss and makes the outcome ``dropped`` or ``slipped``, never ``crushed``.
+An object with a ``yield_strain`` (``envs/model/generic/spring_laws.py``) is damaged, not
+strained, past its limit: ``crushed`` judges the largest permanent change of a spring's rest
+length (``permanent_strain``), read when the trial ends. A squeeze may strain it far more
+and leave no damage. No release is simulated: what a release would add is reverse yield.
 
 Early exit: a copy is *decided*, and its readings stop counting, as soon as its outcome
 can no longer change; the trial ends when every copy is decided (for a batch of one, at
@@ -124,6 +128,9 @@ class GraspOutcome:
     sim_time_s: float
     held_strain: float = math.nan
     """Largest squeeze strain while the object was held (what ``crushed`` judges)."""
+    permanent_strain: float = math.nan
+    """Of an object that yields: its damage when the trial ended (what ``crushed`` judges
+    instead); NaN for one that does not."""
     error: str | None = None
     """The divergence message of a ``diverged`` trial."""
 
@@ -283,7 +290,13 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
     # Every squeeze reading is held. A copy is decided, and stops counting readings, once
     # its outcome can no longer change (the module docstring, 'Early exit').
     held_strain = np.max(strains, axis=0)
-    decided = held_strain > spec.strain_limit
+    # A yielding object's damage is read at the end: its held strain decides nothing.
+    yields = spec.yield_strain is not None
+    if yields and not hasattr(backend, "permanent_strain"):
+        raise ValueError(f"{type(backend).__name__} has no plastic springs: an object with a"
+                         " yield_strain needs backend='particles'")
+    strain_limit = math.inf if yields else spec.strain_limit
+    decided = held_strain > strain_limit
     at = _Last(np.full(b, len(strains)), np.zeros(b), np.zeros(b), np.full(b, before.time_s))
     lost = np.zeros(b, dtype=bool)
     drop_trail = (1.0 - cfg.drop_fraction) * cfg.lift_height_m + cfg.slip_tolerance_m
@@ -306,7 +319,7 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
                                        held_strain)
                 at.record(open_, len(strains), end.lowest_z_m - before.lowest_z_m, trail,
                           end.time_s)
-                decided |= (held_strain > spec.strain_limit) | (trail > drop_trail)
+                decided |= (held_strain > strain_limit) | (trail > drop_trail)
                 if early_exit and decided.all():
                     break
         finally:
@@ -317,9 +330,11 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
     max_strain = np.max(np.where(rows, strain, -np.inf), axis=0)
     risen, trail = at.risen, at.trail
     wall = time.perf_counter() - wall0
+    damage = backend.permanent_strain() if yields else np.full(b, math.nan)
+    crushed = damage > spec.strain_limit if yields else held_strain > spec.strain_limit
     outcomes = []
     for i in range(b):
-        if held_strain[i] > spec.strain_limit:
+        if crushed[i]:
             kind = "crushed"
         elif risen[i] < cfg.drop_fraction * cfg.lift_height_m:
             kind = "dropped"
@@ -339,6 +354,7 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
                 wall_time_s=wall / b,
                 sim_time_s=float(at.time_s[i] - rest.time_s),
                 held_strain=float(held_strain[i]),
+                permanent_strain=float(damage[i]),
             )
         )
     return outcomes

@@ -171,10 +171,11 @@ class BulletBackend(CameraViews):
         Raises ``ValueError`` before any step if an explicit ``dt_s`` is above the stable
         bound for this object, or if it has regions of their own material.
         """
-        if spec.regions:
-            raise ValueError("an object with regions needs a mass and a stiffness per particle"
-                             " and per spring; PyBullet's soft body shares one of each among"
-                             " its nodes and links: use backend='particles'")
+        if spec.regions or spec.stiffening_strain is not None or spec.yield_strain is not None:
+            raise ValueError("an object with regions, stiffening or yield needs a mass and a"
+                             " law per particle and per spring; PyBullet's soft body shares"
+                             " one linear spring and one mass among its nodes and links: use"
+                             " backend='particles'")
         lat = discretize(spec) if lattice is None else lattice
         if lat.spec != spec:
             raise ValueError("lattice.spec differs from spec; pass the lattice of this spec")

@@ -9,7 +9,6 @@ import numpy as np
 
 from softgrasp.envs.model.lattice import Lattice, discretize
 from softgrasp.envs.model.objects import ObjectSpec
-from softgrasp.envs.model.stiffness import spring_energy_j
 from softgrasp.envs.physics import ragged
 from softgrasp.envs.physics.base import (
     GRAVITY_M_S2,
@@ -23,6 +22,7 @@ from softgrasp.envs.physics.carry import check_inertial_load, stick_spring_shear
 from softgrasp.envs.physics.particles import gap_schedule, kernel
 from softgrasp.envs.physics.particles import state as particle_state
 from softgrasp.envs.physics.particles.prefix_memo import PrefixMemo
+from softgrasp.envs.physics.particles.readings import ParticleReadings
 from softgrasp.envs.physics.particles.settings import (
     Derived,
     ParticleSettings,
@@ -38,7 +38,7 @@ INTEGRATORS = ("symplectic", "explicit")
 LATERAL_KICK_S = 1e-3
 
 
-class ParticleBackend:
+class ParticleBackend(ParticleReadings):
     """The paper's particle system on the two-palm rig; implements ``GraspBackend``.
 
     Args:
@@ -368,34 +368,6 @@ class ParticleBackend:
         return ((steps0 + np.arange(1, n + 1)) * self._dt, rec_x[:, :, 1] - rec_x[:, :, 0],
                 rec_f.mean(axis=2))
 
-    # -- reading ----------------------------------------------------------------------------
-    def sensors(self) -> Sensors:
-        """The present readings of every copy (:class:`softgrasp.envs.physics.base.Sensors`)."""
-        self._require_reset()
-        pos = self._state.pos
-        low = pos.min(axis=1)  # (3, B); its z row is the lowest point (min is exact)
-        return Sensors(
-            time_s=self.time_s,
-            palm_force_n=self._sensing.palm_f_filt.T.copy(),
-            palm_x_m=self._palms.palm_x.T.copy(),
-            lift_z_m=self._lift.lift_z.copy(),
-            lowest_z_m=low[2].copy(),
-            centroid_m=pos.mean(axis=1).T.copy(),
-            bbox_min_m=low.T.copy(),
-            bbox_max_m=pos.max(axis=1).T.copy(),
-            ground_force_n=self._sensing.ground_f_filt.copy(),
-        )
-
-    def positions_m(self) -> np.ndarray:
-        """(B, N, 3) particle positions, m (a copy)."""
-        self._require_reset()
-        return np.ascontiguousarray(self._state.pos.transpose(2, 1, 0))
-
-    def velocities_m_s(self) -> np.ndarray:
-        """(B, N, 3) particle velocities, m/s (a copy)."""
-        self._require_reset()
-        return np.ascontiguousarray(self._state.vel.transpose(2, 1, 0))
-
     def render_rgb(self, width: int = 320, height: int = 240,
                    view: SceneView | None = None) -> np.ndarray:
         """(height, width, 3) uint8 side view (x-z plane) of copy 0: ground, palms and the
@@ -422,17 +394,6 @@ class ParticleBackend:
         self._state.vel[:] = vel.transpose(2, 1, 0)
         self._anchors.g_on[:] = 0
         self._anchors.p_on[:] = 0
-
-    def kinetic_energy_j(self) -> np.ndarray:
-        """(B,) kinetic energy of the particles, J."""
-        self._require_reset()
-        if self.lattice.particle_masses_kg is None:  # the one-mass sum, as it always was
-            return 0.5 * self.lattice.particle_mass_kg * (self._state.vel**2).sum(axis=(0, 1))
-        return 0.5 * np.einsum("n,cnb->b", self.lattice.particle_masses_kg, self._state.vel**2)
-
-    def spring_energy_j(self) -> np.ndarray:
-        """(B,) elastic energy stored in the springs, sum of k (|d| - l0)^2 / 2, J."""
-        return spring_energy_j(self.lattice, self.positions_m())
 
     def cache_key(self) -> str:
         """Everything besides the object that changes results (for the oracle's cache)."""

@@ -23,6 +23,7 @@ import numpy as np
 
 from softgrasp.envs.physics.base import lift_velocity_at_phase
 from softgrasp.envs.physics.particles.spring_forces import (
+    nonlinear_spring_forces,
     spring_forces_batch,
     spring_forces_per_copy,
     spring_forces_single,
@@ -62,6 +63,10 @@ class Springs(NamedTuple):
     k: np.ndarray  # (S,) stiffness of each spring, N/m
     mu: np.ndarray  # (S,) damping of each spring (along it), N s/m: zero on all or on none
     tmp: np.ndarray  # (3, B) scratch of the batch-vectorized spring loop
+    knee: np.ndarray  # (S,) length below which a spring stiffens, m; empty: linear
+    k_extra: np.ndarray  # (S,) stiffness added below it, N/m
+    yield_len: np.ndarray  # (S,) elastic stretch at which a spring yields, m; empty: elastic
+    plastic: np.ndarray  # (S, B) rest-length change of each spring, m (written); (0, B) if elastic
 
 
 class Environment(NamedTuple):
@@ -189,7 +194,7 @@ def _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock
     # Unpacked in field order, each field under its own name (``RUN_STEPS_ARGS``; checked
     # by tests/test_particles.py).
     pos, vel, frc = state
-    si, sj, rest, k, mu, tmp = springs
+    si, sj, rest, k, mu, tmp, knee, k_extra, yield_len, plastic = springs
     masses, gravity, kc, cn, kt, ct, mu_palm, mu_ground = env
     g_anchor, g_on, p_anchor, p_on = anchors
     palm_x, palm_v, mode, target_x, palm_speed, f_from, f_to, f_t0, f_ramp, palm_mass, palm_c = (
@@ -300,6 +305,8 @@ def _run_steps(state, springs, env, anchors, palms, lift, sensing, limits, clock
             spring_forces_single(pos, vel, frc, si, sj, rest, k, mu)
         else:
             spring_forces_per_copy(pos, vel, frc, si, sj, rest, k, mu)
+        if knee.shape[0] > 0 or yield_len.shape[0] > 0:
+            nonlinear_spring_forces(pos, frc, si, sj, rest, k, knee, k_extra, yield_len, plastic)
         # Integrate particles in one pass that also tracks the bounding box, the fastest
         # speed and a sum of squared speeds (non-finite as soon as any value is).
         for b in range(n_batch):

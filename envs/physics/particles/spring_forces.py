@@ -189,3 +189,52 @@ def spring_forces_single(pos, vel, frc, si, sj, rest, k, mu):
         fx[j] -= gx
         fy[j] -= gy
         fz[j] -= gz
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath={"contract"})
+def nonlinear_spring_forces(pos, frc, si, sj, rest, k, knee, k_extra, yield_len, plastic):
+    """Add what strain stiffening and plastic yield (``envs/model/generic/spring_laws.py``)
+    change in each spring's force, after the linear loop; a zero-length ``knee`` or
+    ``yield_len`` turns its law off. ``plastic`` (S, B) holds each spring's rest-length
+    change p and is updated in place: the elastic stretch l - l0 - p is kept within
+    +-``yield_len`` (the return mapping), and the force gains -k p. Stiffening adds
+    ``k_extra`` (l - knee - p) below ``knee + p``."""
+    stiffening = knee.shape[0] > 0
+    yielding = yield_len.shape[0] > 0
+    px = pos[0]
+    py = pos[1]
+    pz = pos[2]
+    fx = frc[0]
+    fy = frc[1]
+    fz = frc[2]
+    for b in range(pos.shape[2]):
+        for s in range(si.shape[0]):
+            i = si[s]
+            j = sj[s]
+            dx = px[j, b] - px[i, b]
+            dy = py[j, b] - py[i, b]
+            dz = pz[j, b] - pz[i, b]
+            length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            g = 0.0
+            p = 0.0
+            if yielding:
+                p = plastic[s, b]
+                elastic = length - rest[s] - p
+                if elastic > yield_len[s]:
+                    p += elastic - yield_len[s]
+                elif elastic < -yield_len[s]:
+                    p += elastic + yield_len[s]
+                plastic[s, b] = p
+                g -= k[s] * p
+            if stiffening:
+                short = length - knee[s] - p
+                if short < 0.0:
+                    g += k_extra[s] * short
+            if g != 0.0:
+                g /= length
+                fx[i, b] += g * dx
+                fy[i, b] += g * dy
+                fz[i, b] += g * dz
+                fx[j, b] -= g * dx
+                fy[j, b] -= g * dy
+                fz[j, b] -= g * dz

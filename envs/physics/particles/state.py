@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from softgrasp.envs.model.generic.spring_laws import spring_law
 from softgrasp.envs.model.lattice import Lattice
 from softgrasp.envs.model.stiffness import bottom_contact_set
 from softgrasp.envs.physics.base import filter_coefficient
@@ -41,6 +42,7 @@ def allocate(lattice: Lattice, d: Derived, s: ParticleSettings, b: int, dt_s: fl
         frc=np.zeros((3, n, b)),
     )
     order = _spring_order(lattice.spring_mu_n_s_per_m)
+    law = spring_law(lattice)
     springs = kernel.Springs(
         si=np.ascontiguousarray(lattice.springs[order, 0], dtype=np.int32),
         sj=np.ascontiguousarray(lattice.springs[order, 1], dtype=np.int32),
@@ -48,6 +50,11 @@ def allocate(lattice: Lattice, d: Derived, s: ParticleSettings, b: int, dt_s: fl
         k=np.ascontiguousarray(lattice.spring_k_n_per_m[order], dtype=np.float64),
         mu=np.ascontiguousarray(lattice.spring_mu_n_s_per_m[order], dtype=np.float64),
         tmp=np.zeros((3, b)),
+        knee=np.ascontiguousarray(law.knee_m[order] if len(law.knee_m) else law.knee_m),
+        k_extra=np.ascontiguousarray(law.extra_n_per_m[order] if len(law.knee_m)
+                                     else law.extra_n_per_m),
+        yield_len=np.ascontiguousarray(law.yield_m[order] if len(law.yield_m) else law.yield_m),
+        plastic=np.zeros((lattice.num_springs if len(law.yield_m) else 0, b)),
     )
     mu_ground = lattice.spec.friction if s.ground_friction is None else s.ground_friction
     env = kernel.Environment(

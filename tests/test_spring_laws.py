@@ -1,0 +1,124 @@
+"""Springs that stiffen and yield (envs/model/generic/spring_laws.py): the static law's two
+slopes, the simulated probe on that law, a yielded object keeping its squeeze after release,
+and the refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from softgrasp.envs.model.lattice import discretize
+from softgrasp.envs.model.objects import ObjectSpec
+from softgrasp.envs.model.stiffness import secant_stiffness_n_per_m, static_stiffness_n_per_m
+from softgrasp.envs.physics.particles.backend import ParticleBackend
+from softgrasp.envs.rig.probes import ProbeSettings, measure_deformability
+
+SIDE = 0.04
+CUBE = {"shape": "box", "size_m": (SIDE,) * 3, "mass_kg": 0.064, "youngs_modulus_pa": 2e5,
+        "lattice_spacing_m": SIDE / 4}
+KNEE, RATIO = 0.02, 4.0
+
+
+def _force_n(lattice, gap_m: float) -> float:
+    return secant_stiffness_n_per_m(lattice, gap_m) * gap_m
+
+
+def test_a_bilinear_spring_gives_both_slopes():
+    """Below the knee the stiffened cube is the linear one, slope D; past it (5-10% of
+    compression) its tangent is r times the linear cube's tangent at the same compression,
+    less what the diagonal springs, compressed less than the axis ones, leave below it."""
+    linear = discretize(ObjectSpec(**CUBE))
+    stiff = discretize(ObjectSpec(**CUBE, stiffening_strain=KNEE, stiffening_ratio=RATIO))
+    small = 0.5 * KNEE * SIDE / 3  # below every spring's knee (body diagonals' is ~3x)
+    assert _force_n(stiff, small) == pytest.approx(_force_n(linear, small), rel=1e-9)
+    assert _force_n(linear, small) / small == pytest.approx(static_stiffness_n_per_m(linear),
+                                                            rel=0.01)
+    a, b = 0.05 * SIDE, 0.1 * SIDE
+
+    def tangent(lattice) -> float:
+        return (_force_n(lattice, b) - _force_n(lattice, a)) / (b - a)
+
+    assert 0.8 * RATIO < tangent(stiff) / tangent(linear) <= RATIO
+
+
+def test_the_simulated_probe_follows_the_static_law_on_both_sides_of_the_knee():
+    """The particle kernel's stiffening against the static solve of the same law: at each of
+    the probe's points, the static force at the probe's own compression is its force
+    (the probe's ladder spans the knee at 0.8 mm of compression)."""
+    spec = ObjectSpec(**CUBE, stiffening_strain=KNEE, stiffening_ratio=RATIO)
+    lattice = discretize(spec)
+    ladder = ProbeSettings(forces_n=(2.0, 5.0, 12.0, 20.0))
+    probe = measure_deformability(ParticleBackend(), spec, ladder, lattice)[0]
+    x = probe.displacements_m
+    assert x[0] < KNEE * SIDE < x[-1]
+    static = np.array([_force_n(lattice, float(g)) for g in x])
+    np.testing.assert_allclose(static, probe.forces_n, rtol=0.06)
+
+
+def _squeeze_and_release(spec: ObjectSpec, threads: int = 1, batch: int = 1):
+    backend = ParticleBackend(batch_size=batch, threads=threads)
+    backend.reset(spec)
+    width = float(np.ptp(backend.positions_m()[0][:, 0]))
+    backend.squeeze_gap(width - 0.15 * SIDE, 0.05)
+    backend.advance(1.0)
+    backend.open_palms(1.5 * width)
+    backend.advance(1.0)
+    after = np.ptp(backend.positions_m()[:, :, 0], axis=1)
+    return width, after, backend.permanent_strain()
+
+
+def test_a_yielded_object_keeps_its_squeeze_after_release():
+    """15% of squeeze at a 1% yield strain: the released cube stays narrower, its springs'
+    rest lengths moved; without yield it springs back and nothing moved."""
+    width, after, permanent = _squeeze_and_release(ObjectSpec(**CUBE, yield_strain=0.01))
+    assert after[0] < width - 0.08 * SIDE
+    assert permanent[0] > 0.1
+    width, after, permanent = _squeeze_and_release(ObjectSpec(**CUBE))
+    assert after[0] == pytest.approx(width, rel=0.02)
+    assert permanent[0] == 0.0
+
+
+@pytest.mark.slow
+def test_yield_is_the_same_in_every_batch_layout():
+    """Eight copies in one kernel call and split over two threads: the same permanent strain,
+    bit for bit (the plastic state travels with each copy); one copy alone, to the batch
+    loop's rounding."""
+    spec = ObjectSpec(**CUBE, yield_strain=0.01)
+    one = _squeeze_and_release(spec)[2]
+    eight = _squeeze_and_release(spec, batch=8)[2]
+    threaded = _squeeze_and_release(spec, threads=2, batch=8)[2]
+    np.testing.assert_array_equal(eight, threaded)
+    np.testing.assert_allclose(eight, one[0], rtol=1e-4)  # the batch loop rounds otherwise
+
+
+@pytest.mark.parametrize("fields, message", [
+    ({"stiffening_strain": 0.02}, "give both"),
+    ({"stiffening_strain": 0.02, "stiffening_ratio": 0.5}, "stiffening_ratio=0.5"),
+    ({"stiffening_strain": 0.7, "stiffening_ratio": 2.0}, "stiffening_strain=0.7"),
+    ({"yield_strain": 0.0}, "yield_strain=0.0"),
+])
+def test_a_bad_law_fails_with_its_field(fields, message):
+    with pytest.raises(ValueError, match=message):
+        ObjectSpec(**CUBE, **fields)
+
+
+def test_laws_change_no_linear_object():
+    spec = ObjectSpec(**CUBE)
+    assert not {"stiffening_strain", "stiffening_ratio", "yield_strain"} & set(spec.to_dict())
+    stiff = ObjectSpec(**CUBE, stiffening_strain=KNEE, stiffening_ratio=RATIO)
+    assert ObjectSpec.from_dict(stiff.to_dict()) == stiff
+
+
+def test_a_yielding_object_is_crushed_by_its_damage_not_its_strain():
+    """Yield at 2%, a damage limit of 2.5%: at 8 N the cube is strained 3% while held but
+    keeps under 2% for good (success); at 20 N it yields through (crushed, its damage
+    reported). The strain threshold stays the rule of an object that does not yield."""
+    from softgrasp.envs.rig.trial import grasp_trial
+
+    spec = ObjectSpec(**CUBE, friction=0.6, yield_strain=0.02, strain_limit=0.025)
+    gentle, hard = (grasp_trial(ParticleBackend(), spec, f)[0] for f in (8.0, 20.0))
+    assert gentle.outcome == "success"
+    assert gentle.held_strain > spec.strain_limit > gentle.permanent_strain > 0.0
+    assert hard.outcome == "crushed" and hard.permanent_strain > spec.strain_limit
+    elastic = grasp_trial(ParticleBackend(), ObjectSpec(**CUBE, friction=0.6), 20.0)[0]
+    assert np.isnan(elastic.permanent_strain)
