@@ -22,6 +22,8 @@ both). Central springs obey the Cauchy relation C12 = C44, so the lattice is iso
 at nu = 1/4. Other nu are met along the lattice axes (E_100 = E, nu_100 = nu: what a squeeze
 along x reads) by a cubic material whose shear modulus is off the isotropic one by Zener's
 ratio 2 nu / (1 - 2 nu); ``REPRESENTABLE_POISSON`` keeps that ratio within 2/3-3/2.
+``modulus_ratios`` give each axis its own axis springs, so its own Young's modulus; the
+shared diagonals keep one C12 = C44, the softest axis's (``axis_elastic_constants_pa``).
 Bending springs (2 alpha struts) have no cell of their own and are left out of this mode.
 
 **Surface cells.** The limit counts each spring once per cell; a spring on the surface
@@ -50,6 +52,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from scipy.optimize import fsolve
 
 from softgrasp.envs.model.stiffness import static_stiffness_n_per_m
 from softgrasp.envs.util.validation import Bounds
@@ -59,6 +62,9 @@ if TYPE_CHECKING:  # a type only: the lattice imports this module
 
 DEFAULT_POISSON = 0.25
 REPRESENTABLE_POISSON = Bounds(0.2, 0.3)
+# Anisotropy: the largest over the smallest of the axes' moduli (a wood across and along its
+# grain is ~20x; the step follows the stiffest axis).
+MODULUS_RATIO_SPAN = 100.0
 MODES = ("paper", "material", "target")
 # The lattice's spring sets (lattice.SPRING_SETS order) each constant applies to.
 _AXIS, _DIAGONALS, _BENDING = ("structural",), ("shear", "body_diagonal"), "bending"
@@ -84,18 +90,46 @@ def elastic_constants_pa(youngs_modulus_pa: float, poisson_ratio: float) -> tupl
     return scale * (1.0 - nu), scale * nu
 
 
+def axis_elastic_constants_pa(youngs_modulus_pa: float, poisson_ratio: float,
+                              modulus_ratios: tuple[float, float, float]
+                              ) -> tuple[np.ndarray, float]:
+    """(C11, C22, C33) and the one C12 (= C13 = C23 = C44, the lattice's Cauchy relation) of
+    the material whose Young's modulus along axis i is E r_i: C12 is the isotropic (E r_min,
+    nu)'s, so the softest axis reads nu, and each C_ii is solved so that 1 / S_ii = E r_i."""
+    target = youngs_modulus_pa * np.asarray(modulus_ratios, dtype=float)
+    _, c12 = elastic_constants_pa(float(target.min()), poisson_ratio)
+
+    def miss(c: np.ndarray) -> np.ndarray:
+        stiffness = np.full((3, 3), c12)
+        np.fill_diagonal(stiffness, c)
+        return 1.0 / np.diag(np.linalg.inv(stiffness)) / target - 1.0
+
+    start = np.array([elastic_constants_pa(float(e), poisson_ratio)[0] for e in target])
+    c, _, found, message = fsolve(miss, start, full_output=True, xtol=1e-13)
+    if found != 1 or np.max(np.abs(miss(c))) > 1e-9:
+        raise ValueError(f"modulus_ratios={tuple(modulus_ratios)!r} have no lattice material"
+                         f" ({message}); allowed: ratios within {MODULUS_RATIO_SPAN:g}x")
+    return c, float(c12)
+
+
 def set_constants_n_per_m(alpha_m: float, youngs_modulus_pa: float, poisson_ratio: float,
-                          spring_sets: tuple[str, ...]) -> dict[str, float]:
+                          spring_sets: tuple[str, ...],
+                          modulus_ratios: tuple[float, float, float] | None = None
+                          ) -> dict[str, float]:
     """k of each spring set in a cell deep inside a lattice of spacing ``alpha_m`` whose
-    continuum limit has C11 and C12 of (E, nu) (module docstring); bending gets 0."""
+    continuum limit has C11 and C12 of (E, nu) (module docstring); bending gets 0. With
+    ``modulus_ratios`` the axis springs along x, y, z differ (``axis_elastic_constants_pa``):
+    ``"structural"`` is then an array of three, one per axis."""
     c11, c12 = elastic_constants_pa(youngs_modulus_pa, poisson_ratio)
+    if modulus_ratios is not None:
+        c11, c12 = axis_elastic_constants_pa(youngs_modulus_pa, poisson_ratio, modulus_ratios)
     diagonals = [s for s in _DIAGONALS if s in spring_sets]
     if "structural" not in spring_sets or not diagonals:
         raise ValueError(f"spring_sets={spring_sets!r}: the material mode needs the structural"
                          " set and at least one diagonal set (shear, body_diagonal)")
     k_d = alpha_m * c12 / sum(_C12_PER_KD[s] for s in diagonals)
     k_a = alpha_m * c11 - k_d * sum(_C11_PER_KD[s] for s in diagonals)
-    if k_a <= 0.0:
+    if np.any(k_a <= 0.0):
         raise ValueError(f"poisson_ratio={poisson_ratio!r} leaves the axis springs no"
                          f" stiffness; allowed: {REPRESENTABLE_POISSON.text()}")
     out = {s: k_d for s in diagonals}
@@ -159,14 +193,24 @@ def has_whole_cell(grid_index: np.ndarray) -> bool:
 def material_constants(grid_index: np.ndarray, springs: np.ndarray, spring_set: np.ndarray,
                        set_names: tuple[str, ...], alpha_m: float, object_volume_m3: float,
                        youngs_modulus_pa: float, poisson_ratio: float,
-                       cell_modulus: Callable[[np.ndarray], np.ndarray] | None = None
+                       cell_modulus: Callable[[np.ndarray], np.ndarray] | None = None,
+                       modulus_ratios: tuple[float, float, float] | None = None
                        ) -> np.ndarray:
     """(S,) spring stiffnesses, N/m, of a lattice read as the material (E, nu); with
     ``cell_modulus`` (``cell_weights``' ``cell_value``, Pa), each cell of its own modulus
-    times ``youngs_modulus_pa``."""
+    times ``youngs_modulus_pa``; with ``modulus_ratios``, E r_i along axis i."""
     present = tuple(set_names[i] for i in np.unique(spring_set))
-    per_set = set_constants_n_per_m(alpha_m, youngs_modulus_pa, poisson_ratio, present)
-    k = np.array([per_set.get(name, 0.0) for name in set_names])[spring_set]
+    per_set = set_constants_n_per_m(alpha_m, youngs_modulus_pa, poisson_ratio, present,
+                                    modulus_ratios)
+    axis_k = np.atleast_1d(per_set.pop("structural"))
+    k = np.array([0.0 if name == "structural" else per_set.get(name, 0.0)
+                  for name in set_names])[spring_set]
+    structural = spring_set == set_names.index("structural")
+    if len(axis_k) == 1:
+        k[structural] = axis_k[0]
+    else:  # each axis spring takes its own axis's constant
+        steps = np.abs(grid_index[springs[:, 1]] - grid_index[springs[:, 0]])
+        k[structural] = axis_k[np.argmax(steps[structural], axis=1)]
     weights, n_cells = cell_weights(grid_index, springs, cell_modulus)
     if n_cells == 0:
         raise ValueError(f"alpha_m={alpha_m:g} leaves no whole lattice cell in the object;"
@@ -184,11 +228,14 @@ def spring_constants(lattice: Lattice, set_names: tuple[str, ...]) -> SpringCons
                                np.full(n, float(spec.spring_damping_n_s_per_m)), None)
     modulus = float(spec.youngs_modulus_pa) if spec.stiffness_mode == "material" else 1.0
     k = material_constants(lattice.grid_index, lattice.springs, lattice.spring_set, set_names,
-                           lattice.alpha_m, spec.volume_m3(), modulus, spec.poisson)
+                           lattice.alpha_m, spec.volume_m3(), modulus, spec.poisson,
+                           modulus_ratios=spec.modulus_ratios)
+    if spec.modulus_ratios is not None:  # the palms squeeze along x
+        modulus *= float(spec.modulus_ratios[0])
     d = None
     if spec.stiffness_mode == "target":
         scale = float(spec.target_deformability_n_per_m) / _static_d(lattice, k)
-        k, modulus, d = k * scale, scale, float(spec.target_deformability_n_per_m)
+        k, modulus, d = k * scale, modulus * scale, float(spec.target_deformability_n_per_m)
     tau = 0.0 if spec.retardation_time_s is None else float(spec.retardation_time_s)
     if spec.target_damping_n_s_per_m is not None:
         tau = float(spec.target_damping_n_s_per_m) / (d if d is not None else _static_d(lattice, k))

@@ -42,7 +42,11 @@ from softgrasp.envs.model import meshes
 from softgrasp.envs.model.generic import regions as object_regions
 from softgrasp.envs.model.generic import spring_laws
 from softgrasp.envs.model.generic.regions import Region
-from softgrasp.envs.model.materials import DEFAULT_POISSON, REPRESENTABLE_POISSON
+from softgrasp.envs.model.materials import (
+    DEFAULT_POISSON,
+    MODULUS_RATIO_SPAN,
+    REPRESENTABLE_POISSON,
+)
 from softgrasp.envs.util.validation import NON_NEGATIVE, POSITIVE, Bounds, check_range
 
 SHAPES = ("box", "sphere", "ellipsoid", "cylinder", "capsule", "mesh")
@@ -69,7 +73,7 @@ MATERIAL_DAMPING_FIELDS = ("retardation_time_s", "target_damping_n_s_per_m")
 # the content hash (and label cache key) it had before they existed.
 _OPTIONAL_FIELDS = ("spring_stiffness_n_per_m", "youngs_modulus_pa", "poisson_ratio",
                     "target_deformability_n_per_m", *MATERIAL_DAMPING_FIELDS,
-                    "lattice_spacing_m", "regions", *spring_laws.FIELDS)
+                    "lattice_spacing_m", "regions", "modulus_ratios", *spring_laws.FIELDS)
 
 
 @dataclass(frozen=True)
@@ -112,6 +116,9 @@ class ObjectSpec:
     regions: tuple[Region, ...] | None = None
     """Material mode: parts of their own material, modulus and density (a core, a shell, a
     layer: ``envs/model/generic/regions.py``); None for a homogeneous object."""
+    modulus_ratios: tuple[float, float, float] | None = None
+    """Material and target modes: Young's modulus along x, y, z over ``youngs_modulus_pa``
+    (the target's E); the shear moduli follow the softest axis (``materials.py``)."""
     stiffening_strain: float | None = None
     """Compressive spring strain past which a spring stiffens (``spring_laws.py``)."""
     stiffening_ratio: float | None = None
@@ -134,6 +141,7 @@ class ObjectSpec:
         if self.regions:
             object_regions.check_spec(self)
         spring_laws.check_spec(self)
+        self._check_ratios()
         check_range("spring_damping_n_s_per_m", self.spring_damping_n_s_per_m, NON_NEGATIVE)
         check_range("friction", self.friction, _FRICTION_RANGE)
         check_range("strain_limit", self.strain_limit, _STRAIN_LIMIT_RANGE)
@@ -173,6 +181,23 @@ class ObjectSpec:
                 check_range("poisson_ratio", self.poisson_ratio, REPRESENTABLE_POISSON)
         if self.lattice_spacing_m is not None:
             check_range("lattice_spacing_m", self.lattice_spacing_m, POSITIVE)
+
+    def _check_ratios(self) -> None:
+        ratios = self.modulus_ratios
+        if ratios is None:
+            return
+        if self.stiffness_mode == "paper":
+            raise ValueError(f"modulus_ratios={ratios!r} need youngs_modulus_pa or"
+                             " target_deformability_n_per_m")
+        if isinstance(ratios, (str, bytes)) or len(tuple(ratios)) != 3:
+            raise ValueError(f"modulus_ratios={ratios!r} must be three ratios (x, y, z)")
+        for axis, r in zip("xyz", ratios, strict=True):
+            check_range(f"modulus_ratios[{axis}]", r, POSITIVE)
+        ratios = tuple(float(r) for r in ratios)
+        if max(ratios) / min(ratios) > MODULUS_RATIO_SPAN:
+            raise ValueError(f"modulus_ratios={ratios!r} span {max(ratios) / min(ratios):.3g}x;"
+                             f" allowed: at most {MODULUS_RATIO_SPAN:g}x")
+        object.__setattr__(self, "modulus_ratios", ratios)
 
     @property
     def stiffness_mode(self) -> str:
@@ -287,6 +312,8 @@ class ObjectSpec:
             del d["allow_implausible"]
         if self.regions:
             d["regions"] = [r.to_dict() for r in self.regions]
+        if self.modulus_ratios is not None:
+            d["modulus_ratios"] = list(self.modulus_ratios)
         for name in _OPTIONAL_FIELDS:
             if d[name] is None:
                 del d[name]

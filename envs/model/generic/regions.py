@@ -294,10 +294,13 @@ def lattice_constants(lattice: Lattice, points_m: np.ndarray, set_names: tuple[s
     def constants(per_region: np.ndarray) -> np.ndarray:
         return material_constants(lattice.grid_index, lattice.springs, lattice.spring_set,
                                   set_names, alpha, spec.volume_m3(), 1.0, spec.poisson,
-                                  lambda corner: per_region[cell_region(corner)])
+                                  lambda corner: per_region[cell_region(corner)],
+                                  spec.modulus_ratios)
 
     k = constants(moduli)
     mu = constants(moduli * taus)
     faces = lattice.faces_minus_x | lattice.faces_plus_x
     contact = float(moduli[region_index(spec, points_m[faces])].max())
+    if spec.modulus_ratios is not None:  # the palms squeeze along x
+        contact *= float(spec.modulus_ratios[0])
     return k, mu, particle_masses_kg(spec, points_m, alpha), contact
