@@ -163,3 +163,55 @@ def test_the_catalogue_examples_are_probed_as_their_static_stiffness():
 @pytest.mark.parametrize("item", ["filled_bottle", "layered_sponge"])
 def test_the_larger_examples_are_probed_as_their_static_stiffness(item):
     _probe_against_static(item)
+
+
+def test_a_free_lattice_of_unequal_particles_keeps_its_energy_and_momentum():
+    """A cube with a dense off-centre rigid core, floating free (no gravity, no contact),
+    set moving: the kinetic plus spring energy drifts by under 0.1% over 10,000 steps of
+    symplectic Euler, and the mass-weighted momentum stays zero (each particle's own mass
+    in the kernel)."""
+    core = ({"kind": "core", "fraction": 0.5, "offset_m": [0.005, 0.0, 0.0], "rigid": True,
+             "density_kg_per_m3": 3000.0},)
+    spec = ObjectSpec(**{**CUBE, "mass_kg": 0.08}, lattice_spacing_m=SIDE / 4, regions=core)
+    lattice = discretize(spec)
+    masses = lattice.masses_kg
+    assert masses.max() / masses.min() > 2.0
+    backend = ParticleBackend(gravity_m_s2=0.0)
+    backend.reset(spec, lattice)
+    pos = backend.positions_m()[0]
+    pos[:, 2] += 0.5
+    vel = np.random.default_rng(0).normal(0.0, 0.01, pos.shape)
+    vel -= (masses @ vel) / masses.sum()  # no net momentum
+    backend.set_state(pos, vel)
+    energy = []
+    for _ in range(1000):
+        backend.step(10)
+        energy.append(float(backend.kinetic_energy_j()[0] + backend.spring_energy_j()[0]))
+    energy = np.array(energy)
+    assert abs(energy[-100:].mean() / energy[:100].mean() - 1.0) < 1e-3
+    momentum = masses @ backend.velocities_m_s()[0]
+    assert np.abs(momentum).max() < 1e-9 * masses.sum()
+
+
+@pytest.mark.slow
+def test_a_stiff_cube_with_a_heavy_core_is_lifted_at_its_coulomb_force():
+    """Stiff and light, with a core three times the cube's own density: it still moves as a
+    rigid body, so iterative lifting finds m (g + a_max) / (2 mu) with m = mass_kg, the sum
+    of its unequal particles (tests/test_particles.py's rigid-limit check, with regions)."""
+    from softgrasp.envs.physics.base import lift_peak_accel_m_s2
+    from softgrasp.envs.rig.oracle import OracleSettings, min_grasp_force
+    from softgrasp.envs.rig.trial import TrialSettings
+
+    core = ({"kind": "core", "fraction": 0.5, "youngs_modulus_pa": 2.0e6,
+             "density_kg_per_m3": 3 * 0.02 / SIDE**3},)
+    spec = ObjectSpec(shape="box", size_m=(SIDE,) * 3, mass_kg=0.02, youngs_modulus_pa=2.0e6,
+                      friction=0.5, lattice_spacing_m=SIDE / 4, regions=core)
+    assert discretize(spec).particle_masses_kg is not None
+    trial = TrialSettings(slip_tolerance_m=2e-5, lift_height_m=0.02, lift_duration_s=0.2,
+                          hold_s=0.1)
+    a_max = lift_peak_accel_m_s2(trial.lift_height_m, trial.lift_duration_s)
+    coulomb = spec.mass_kg * (9.81 + a_max) / (2 * spec.friction)
+    res = min_grasp_force(ParticleBackend(batch_size=8), spec, tol=0.02, trial=trial,
+                          settings=OracleSettings(window_growth=0))
+    assert res.feasible and res.monotone
+    assert res.force_n == pytest.approx(coulomb, rel=0.03)
