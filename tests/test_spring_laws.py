@@ -53,6 +53,8 @@ def test_the_simulated_probe_follows_the_static_law_on_both_sides_of_the_knee():
     assert x[0] < KNEE * SIDE < x[-1]
     static = np.array([_force_n(lattice, float(g)) for g in x])
     np.testing.assert_allclose(static, probe.forces_n, rtol=0.06)
+    # The probe sees the bend (its halves' slopes) and, fitting one line, refuses the fit.
+    assert probe.curvature > 0.5 and "curved" in probe.reason
 
 
 def _squeeze_and_release(spec: ObjectSpec, threads: int = 1, batch: int = 1):
