@@ -152,3 +152,13 @@ def test_every_room_says_its_job():
         if path.name == "__init__.py":
             doc = ast.get_docstring(ast.parse(path.read_text()))
             assert doc and len(doc.split()) >= 5, f"{name} has no docstring saying its job"
+
+
+def test_every_package_folder_is_in_the_wheel():
+    """pyproject.toml lists its packages by name: a new folder left out of the list imports
+    from a checkout but not from an installed wheel."""
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11 on
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])
+    found = {name for name, path in MODULES.items() if path.name == "__init__.py"}
+    assert found <= listed, sorted(found - listed)
