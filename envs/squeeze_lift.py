@@ -376,8 +376,7 @@ class SqueezeLiftEnv(gym.Env):
         info: dict[str, Any] = {
             "palm_travel_m": res.palm_travel_m, "lift_height_m": res.lift_height_m,
             "max_strain": res.max_strain, "held_strain": res.held_strain,
-            "permanent_strain": None if math.isnan(res.permanent_strain) else res.permanent_strain,
-            "error": res.error}
+            "permanent_strain": res.permanent_strain, "error": res.error}
         reward, terms = grasp_reward(outcome, steady, self.reward_weights, self._obs)
         info.update(outcome=outcome, command=command, steady_force_n=steady,
                     force_reference_n=self.reward_weights.reference_n(self._obs),

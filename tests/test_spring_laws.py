@@ -123,4 +123,4 @@ def test_a_yielding_object_is_crushed_by_its_damage_not_its_strain():
     assert gentle.held_strain > spec.strain_limit > gentle.permanent_strain > 0.0
     assert hard.outcome == "crushed" and hard.permanent_strain > spec.strain_limit
     elastic = grasp_trial(ParticleBackend(), ObjectSpec(**CUBE, friction=0.6), 20.0)[0]
-    assert np.isnan(elastic.permanent_strain)
+    assert elastic.permanent_strain is None

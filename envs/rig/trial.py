@@ -128,9 +128,9 @@ class GraspOutcome:
     sim_time_s: float
     held_strain: float = math.nan
     """Largest squeeze strain while the object was held (what ``crushed`` judges)."""
-    permanent_strain: float = math.nan
+    permanent_strain: float | None = None
     """Of an object that yields: its damage when the trial ended (what ``crushed`` judges
-    instead); NaN for one that does not."""
+    instead); None for one that does not (NaN would make equal outcomes unequal)."""
     error: str | None = None
     """The divergence message of a ``diverged`` trial."""
 
@@ -236,7 +236,7 @@ def grasp_trial(
             failure, sim_s = str(exc), math.nan
     wall = (time.perf_counter() - wall0) / b
     return [GraspOutcome("diverged", float(c), control_mode, math.nan, math.nan, 0.0,
-                         math.nan, wall, sim_s, math.nan, failure) for c in cmd]
+                         math.nan, wall, sim_s, math.nan, error=failure) for c in cmd]
 
 
 @dataclass
@@ -330,7 +330,7 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
     max_strain = np.max(np.where(rows, strain, -np.inf), axis=0)
     risen, trail = at.risen, at.trail
     wall = time.perf_counter() - wall0
-    damage = backend.permanent_strain() if yields else np.full(b, math.nan)
+    damage = backend.permanent_strain() if yields else None
     crushed = damage > spec.strain_limit if yields else held_strain > spec.strain_limit
     outcomes = []
     for i in range(b):
@@ -354,7 +354,7 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
                 wall_time_s=wall / b,
                 sim_time_s=float(at.time_s[i] - rest.time_s),
                 held_strain=float(held_strain[i]),
-                permanent_strain=float(damage[i]),
+                permanent_strain=None if damage is None else float(damage[i]),
             )
         )
     return outcomes
