@@ -52,6 +52,7 @@ from softgrasp.envs.util.validation import (
     check_bool,
     check_choice,
     check_range,
+    settings_from_dict,
 )
 
 if TYPE_CHECKING:  # types only: objects.py imports this module, lattice.py calls it
@@ -162,14 +163,7 @@ class Region:
     def from_dict(cls, data: Mapping[str, Any]) -> Region:
         if not isinstance(data, Mapping):
             raise ValueError(f"a region must be a mapping of its fields (got {data!r})")
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown region field(s) {unknown}; allowed: {sorted(names)}")
-        values = dict(data)
-        if "offset_m" in values and isinstance(values["offset_m"], list):
-            values["offset_m"] = tuple(values["offset_m"])
-        return cls(**values)
+        return settings_from_dict(cls, data)
 
 
 def parse_regions(raw: Any) -> tuple[Region, ...] | None:
@@ -298,7 +292,8 @@ def lattice_constants(lattice: Lattice, points_m: np.ndarray, set_names: tuple[s
                                   spec.modulus_ratios)
 
     k = constants(moduli)
-    mu = constants(moduli * taus)
+    # One retardation time everywhere (the common case) damps every spring alike.
+    mu = taus[0] * k if np.all(taus == taus[0]) else constants(moduli * taus)
     faces = lattice.faces_minus_x | lattice.faces_plus_x
     contact = float(moduli[region_index(spec, points_m[faces])].max())
     if spec.modulus_ratios is not None:  # the palms squeeze along x

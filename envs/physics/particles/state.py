@@ -50,11 +50,10 @@ def allocate(lattice: Lattice, d: Derived, s: ParticleSettings, b: int, dt_s: fl
         k=np.ascontiguousarray(lattice.spring_k_n_per_m[order], dtype=np.float64),
         mu=np.ascontiguousarray(lattice.spring_mu_n_s_per_m[order], dtype=np.float64),
         tmp=np.zeros((3, b)),
-        knee=np.ascontiguousarray(law.knee_m[order] if len(law.knee_m) else law.knee_m),
-        k_extra=np.ascontiguousarray(law.extra_n_per_m[order] if len(law.knee_m)
-                                     else law.extra_n_per_m),
-        yield_len=np.ascontiguousarray(law.yield_m[order] if len(law.yield_m) else law.yield_m),
-        plastic=np.zeros((lattice.num_springs if len(law.yield_m) else 0, b)),
+        knee=_in_order(law.knee_m, order),
+        k_extra=_in_order(law.extra_n_per_m, order),
+        yield_len=_in_order(law.yield_m, order),
+        plastic=np.zeros((len(law.yield_m), b)),
     )
     mu_ground = lattice.spec.friction if s.ground_friction is None else s.ground_friction
     env = kernel.Environment(
@@ -109,6 +108,11 @@ def _spring_order(mu: np.ndarray) -> np.ndarray:
     if len(damped) and mu[0] == 0.0:
         order = np.concatenate([damped[:1], np.delete(order, damped[0])])
     return order
+
+
+def _in_order(values: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """A law's per-spring array in the kernel's spring order (empty stays empty: law off)."""
+    return np.ascontiguousarray(values[order] if len(values) else values, dtype=np.float64)
 
 
 def _mean_stiffness(lattice: Lattice) -> float:
