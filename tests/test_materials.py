@@ -21,6 +21,7 @@ from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.model.stiffness import static_stiffness_n_per_m
 from softgrasp.envs.physics.bullet.stiffness import bullet_static_stiffness_n_per_m
 from softgrasp.envs.physics.particles.backend import ParticleBackend
+from softgrasp.envs.physics.particles.settings import ParticleSettings, derive
 from softgrasp.envs.rig.probes import measure_deformability
 
 SIDE_M = 0.05
@@ -146,6 +147,18 @@ def test_paper_mode_is_unchanged():
     assert np.all(lat.spring_k_n_per_m == 500.0)
     assert static_stiffness_n_per_m(lat) == pytest.approx(10_274, rel=1e-4)
     assert "youngs_modulus_pa" not in ObjectSpec("box", (SIDE_M,) * 3, 0.1, 500.0).to_dict()
+
+
+def test_paper_mode_step_keeps_its_rounding():
+    # The paper mode's published tables are bit for bit: its bound's gamma is computed as
+    # lambda * mu / k, not lambda * (mu / k), which rounds differently (1 ulp of dt).
+    lat = discretize(ObjectSpec("cylinder", (0.0785272686695894, 0.08, 0.0785272686695894),
+                                0.09745195690831716, 414.3754228626021,
+                                spring_damping_n_s_per_m=0.17488824028849465))
+    d = derive(lat, ParticleSettings(), 9.81)
+    m, k, mu = lat.particle_mass_kg, lat.spring_stiffness_n_per_m, lat.spring_damping_n_s_per_m
+    assert d.gamma == d.lambda_s * mu / k + (d.cn + d.ct) / m
+    assert d.gamma != d.lambda_s * (mu / k) + (d.cn + d.ct) / m  # the object tells them apart
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [

@@ -239,10 +239,11 @@ def derive(lattice: Lattice, settings: ParticleSettings, gravity: float) -> Deri
     ct = 2.0 * zeta * math.sqrt(kt * m)
     omega2 = lambda_s + (kc + kt) / m
     # The springs' damping matrix is (mu / k) times their stiffness matrix (same geometry).
-    tau = lattice.spring_damping_n_s_per_m / k
     if lattice.spec.regions:  # regions' own retardation times: the longest bounds the step
         tau = float(np.max(lattice.spring_mu_n_s_per_m / lattice.spring_k_n_per_m))
-    gamma = lambda_s * tau + (cn + ct) / m
+        gamma = lambda_s * tau + (cn + ct) / m
+    else:  # in this order, not lambda_s * (mu / k): the paper mode's step, bit for bit
+        gamma = lambda_s * lattice.spring_damping_n_s_per_m / k + (cn + ct) / m
     minus, plus = plate_contact_sets(lattice)
     sag = ground_sag_m(lattice, gravity, kc, kt) if gravity > 0.0 else None
     return Derived(
