@@ -17,7 +17,7 @@ from softgrasp.envs.model.families import family_friction, family_sampler
 from softgrasp.envs.model.lattice import discretize
 from softgrasp.envs.model.object_family import ObjectFamily
 from softgrasp.envs.model.objects import ObjectSpec
-from softgrasp.envs.observation import probe_observation
+from softgrasp.envs.observation import observation_layout, probe_observation
 from softgrasp.envs.physics import BACKENDS, GraspBackend, SimulationDiverged
 from softgrasp.envs.physics.ragged import beside
 from softgrasp.envs.physics.render import SceneView
@@ -31,12 +31,6 @@ from softgrasp.envs.rig_backends import RigBackends
 from softgrasp.envs.schedule import apply_schedule
 
 # Finite observation bounds: far beyond any object the shipped families draw.
-_WEIGHT_MAX_N = 100.0
-_D_MAX_N_PER_M = 1e6
-_DAMPING_MAX_N_S_PER_M = 1e3
-_EXTENT_MAX_M = 1.0
-_DISPLACEMENT_MAX_M = 0.1
-_FRICTION_MAX = 2.0
 # Probes remembered per env (a few hundred bytes each): a training set fits many times over.
 _PROBE_MEMO_SIZE = 10_000
 _MAX_GRASPS_PER_EPISODE = 10**6
@@ -66,7 +60,8 @@ class SqueezeLiftEnv(gym.Env):
 
     ## Observation Space
     ``Box(low, high, (n,), float32)`` with finite bounds, n = 7 + len(probe_forces_n)
-    (+1 with ``observe_friction``); the default probe has 4 forces, so n = 11.
+    (+1 with ``observe_friction``, +2 with ``probe_curve_strain``); the default probe has 4
+    forces, so n = 11.
 
     | Num | Observation | Min | Max | Unit |
     |-----|-------------|-----|-----|------|
@@ -79,6 +74,8 @@ class SqueezeLiftEnv(gym.Env):
     | 6 … 5+P | palm force sensed at each of the P probe forces | 0 | 100 | N |
     | 6+P | compression at the largest probe force | 0 | 0.1 | m |
     | 7+P | friction estimate from the slip probe (only with ``observe_friction``) | 0 | 2 | – |
+    | next | D_s, the slope below the knee of the probe's two-slope fit (only with ``probe_curve_strain``; ``envs/model/generic/force_curve.py``) | 0 | 1e6 | N/m |
+    | next | D_l, the slope above that knee (only with ``probe_curve_strain``) | 0 | 1e6 | N/m |
 
     ## Rewards
     | Term | When | Value |
@@ -161,6 +158,7 @@ class SqueezeLiftEnv(gym.Env):
     | ``probe_forces_n`` | tuple of float | (0.5, 0.6, 0.7, 0.8) | the deformability probe's force ladder, N: its shape and length (the forces are scaled to each object's weight and first estimate) |
     | ``sensor_noise`` | float | 0.0 | relative std of Gaussian observation noise |
     | ``observe_friction`` | bool | False | add the slip probe's friction estimate |
+    | ``probe_curve_strain`` | float | 0.0 | above 0 (at most 0.3), the probe presses on towards this share of the width and adds its two slopes (``ProbeSettings.curve_strain``) |
     | ``render_mode`` | str or None | None | "rgb_array" or "human" (PyBullet GUI) |
     | ``record_trial`` | bool | False | with "rgb_array": ``step`` returns the trial's frames as ``info["frames"]``, (T, H, W, 3) uint8 (``envs/rig/video.py``; ``write_video`` makes an mp4 or gif) |
     | ``backend_kwargs`` | dict or None | None | passed to the backend's constructor |
@@ -189,6 +187,9 @@ class SqueezeLiftEnv(gym.Env):
       ``grasps_per_episode`` runs N grasps in one episode. ``SoftGrasp/SqueezeLiftParticles-v2``
       is v2 on the particle backend.
 
+    * v2, option (the defaults unchanged): ``probe_curve_strain`` adds the probe's two
+      slopes to the observation and its curve to ``info["probe"]``.
+
     Earlier versions were revised in place before this table followed Gymnasium's rule
     (the two "v0, revised" lines above changed outcomes and info without a new id); from v2
     on, every change to reward, outcomes, observation or info is a new version.
@@ -210,6 +211,7 @@ class SqueezeLiftEnv(gym.Env):
         probe_forces_n: Sequence[float] = ProbeSettings().forces_n,
         sensor_noise: float = 0.0,
         observe_friction: bool = False,
+        probe_curve_strain: float = 0.0,
         render_mode: str | None = None,
         backend_kwargs: dict[str, Any] | None = None,
         trial_settings: TrialSettings | None = None,
@@ -258,6 +260,7 @@ class SqueezeLiftEnv(gym.Env):
         self.probe_forces_n = tuple(float(f) for f in probe_forces_n)
         self.sensor_noise = float(sensor_noise)
         self.observe_friction = bool(observe_friction)
+        self.probe_curve_strain = float(probe_curve_strain)
         self.render_mode = render_mode
         self.record_trial = bool(record_trial)
         self.parallel_probes = bool(parallel_probes)
@@ -265,22 +268,14 @@ class SqueezeLiftEnv(gym.Env):
         self.backend_kwargs = dict(backend_kwargs or {})
         self.trial_settings = trial_settings or TrialSettings()
         self.schedule = schedule
-        rig = apply_schedule(schedule, self.backend, self.backend_kwargs,
-                             ProbeSettings(forces_n=self.probe_forces_n))
+        rig = apply_schedule(schedule, self.backend, self.backend_kwargs, ProbeSettings(
+            forces_n=self.probe_forces_n, curve_strain=self.probe_curve_strain))
         self._probe, self.damping_settings = rig.probe, rig.damping
         self.rig_setup = RigSetup(self.backend, rig.backend_kwargs, self.trial_settings,
                                   self._probe, rig.probe_backend_kwargs)
         self._sampler = family_sampler(object_family)
-        p = len(self.probe_forces_n)
-        self.observation_names: tuple[str, ...] = (
-            "weight_n", "deformability_n_per_m", "damping_n_s_per_m",
-            "extent_x_m", "extent_y_m", "extent_z_m",
-            *[f"probe_force_{i}_n" for i in range(p)], "probe_compression_m",
-        ) + (("friction",) if self.observe_friction else ())
-        high = [_WEIGHT_MAX_N, _D_MAX_N_PER_M, _DAMPING_MAX_N_S_PER_M, *[_EXTENT_MAX_M] * 3,
-                *[_WEIGHT_MAX_N] * p, _DISPLACEMENT_MAX_M]
-        if self.observe_friction:
-            high.append(_FRICTION_MAX)
+        self.observation_names, high = observation_layout(
+            len(self.probe_forces_n), self.observe_friction, self.probe_curve_strain > 0.0)
         coulomb = self.force_reference == "coulomb"
         self.reward_weights = RewardWeights(
             self.success_reward, self.force_cost, self.failure_penalty, self.max_force_n,

@@ -31,7 +31,7 @@ from softgrasp.envs.util.yaml_io import load_yaml
 
 ENV_ARGUMENTS = ("backend", "control_mode", "object_family", "max_force_n", "max_travel_m",
                  "sensor_noise", "observe_friction", "force_cost", "failure_penalty",
-                 "force_reference", "probe_forces_n", "schedule")
+                 "force_reference", "probe_forces_n", "probe_curve_strain", "schedule")
 """The SqueezeLiftEnv arguments a config's ``env`` section sets (the env's docstring,
 Arguments, says what each means)."""
 # A YAML value is narrower than what the env takes from Python: a family by name or path,

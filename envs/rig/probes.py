@@ -18,6 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from softgrasp.envs.model.generic.force_curve import (
+    ForceCurve,
+    curvature,
+    fit_force_curve,
+    fit_line,
+)
 from softgrasp.envs.model.lattice import Lattice
 from softgrasp.envs.model.objects import ObjectSpec
 from softgrasp.envs.physics.base import GraspBackend, Sensors
@@ -83,6 +89,13 @@ class ProbeSettings:
     last two readings are averaged (the fast schedule, ``softgrasp.envs.schedule``)."""
     steady_interval_s: float = 0.01
     min_steady_s: float = 0.03
+    curve_strain: float = 0.0
+    """0: the paper's probe, one line. Above 0, after the fitted ladder the probe presses on
+    in ``curve_points`` steps, aimed at this share of the width at the fitted D (a
+    stiffening object compresses less), each at most ``curve_max_force_n``, and reads two
+    slopes from every point (``softgrasp.envs.model.generic.force_curve``)."""
+    curve_points: int = 6
+    curve_max_force_n: float = 50.0
 
     def __post_init__(self) -> None:
         validate_fields(self, {
@@ -98,6 +111,8 @@ class ProbeSettings:
             "max_strain": FRACTION, "max_attempts": Bounds(1, 10, integer=True),
             "max_creep": POSITIVE, "steady_tolerance": Bounds(0.0, 0.1),
             "steady_interval_s": POSITIVE, "min_steady_s": NON_NEGATIVE,
+            "curve_strain": Bounds(0.0, 0.3), "curve_points": Bounds(2, 50, integer=True),
+            "curve_max_force_n": POSITIVE,
         })
         if not self.forces_n or any(not f > self.touch_force_n for f in self.forces_n) or (
                 np.any(np.diff(self.forces_n) <= 0)):
@@ -133,39 +148,8 @@ class DeformabilityResult:
     attempts: int = 1
     palm_displacements_m: np.ndarray | None = None
     """The palms' compression touch gap - gap, m: x plus the palms' contact springs."""
-
-
-def fit_line(x: np.ndarray, f: np.ndarray) -> tuple[float, float, float]:
-    """Least-squares line f = D·x + f_0: slope D, intercept f_0 (the reference's error, a
-    lifted object's hang) and R². With fewer than two distinct x, D is infinite."""
-    x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
-    xc = x - x.mean()
-    denom = float(np.dot(xc, xc))
-    if denom <= 0.0:
-        return math.inf, float(f.mean()), 0.0
-    slope = float(np.dot(xc, f - f.mean())) / denom
-    intercept = float(f.mean() - slope * x.mean())
-    return slope, intercept, _r_squared(f, slope * x + intercept)
-
-
-def _r_squared(f: np.ndarray, predicted: np.ndarray) -> float:
-    """1 - SS_res / SS_tot about the mean of ``f`` (1 when ``f`` is constant)."""
-    ss_res = float(np.sum((f - predicted) ** 2))
-    ss_tot = float(np.sum((f - f.mean()) ** 2))
-    return (1.0 - ss_res / ss_tot) if ss_tot > 0 else 1.0
-
-
-def curvature(x: np.ndarray, f: np.ndarray) -> float:
-    """|s2 - s1| / mean(|s1|, |s2|), s1 and s2 the slopes of the first and second half of
-    the points (sharing the middle one when their number is odd); 0 below three points."""
-    n = len(x)
-    if n < 3:
-        return 0.0
-    h = (n + 1) // 2
-    s1, s2 = fit_line(x[:h], f[:h])[0], fit_line(x[n // 2 :], f[n // 2 :])[0]
-    if not (math.isfinite(s1) and math.isfinite(s2)) or abs(s1) + abs(s2) == 0:
-        return math.inf
-    return abs(s2 - s1) / (0.5 * (abs(s1) + abs(s2)))
+    curve: ForceCurve | None = None
+    """The two slopes over the ladder and the curve stage (None: ``curve_strain`` 0)."""
 
 
 def check_fit(x: np.ndarray, f: np.ndarray, settings: ProbeSettings | None = None,
@@ -338,13 +322,40 @@ def measure_deformability(
                 lifted=lifted, curvature=bend, hold_force_n=float(hold[i]) if lifted else math.nan))
         if all(any(t["fit_ok"] for t in ti) for ti in tries):
             break
+    curves = _curve_stage(backend, ladder, xs, tries, width, faces, span0, cfg)
     sensed_grab, out = _mean(grab, "squeeze_force_n"), []
     for i, ti in enumerate(tries):  # the first accepted attempt, else the best R²
         best = next((t for t in ti if t["fit_ok"]), None) or max(
             ti, key=lambda t: t["r_squared"] if math.isfinite(t["r_squared"]) else -1.0)
         out.append(DeformabilityResult(**best, touch_gap_m=float(width[i]), weight_n=float(
             weight[i]), sensed_touch_force_n=float(sensed_grab[i]), extent_m=extent[i],
-            attempts=len(ti)))
+            attempts=len(ti), curve=curves[i]))
+    return out
+
+
+def _curve_stage(backend: GraspBackend, ladder: np.ndarray, xs: np.ndarray, tries: list,
+                 width: np.ndarray, faces: np.ndarray, span0: np.ndarray, cfg: ProbeSettings
+                 ) -> list[ForceCurve | None]:
+    """From the last ladder's top, press on towards ``curve_strain`` (``ProbeSettings``) and
+    fit two slopes to that ladder's points and these; Nones when the stage is off."""
+    if cfg.curve_strain <= 0.0:
+        return [None] * len(width)
+    d = np.array([next((t for t in ti if t["fit_ok"]), ti[-1])["deformability_n_per_m"]
+                  for ti in tries])
+    d = np.where(np.isfinite(d) & (d > 0), d, ladder[:, -1] / np.maximum(xs[:, -1], 1e-9))
+    reach = np.maximum(cfg.curve_strain * width - xs[:, -1], 0.0)
+    steps = np.arange(1, cfg.curve_points + 1) / cfg.curve_points
+    forces = np.minimum(ladder[:, -1:] + (d * reach)[:, None] * steps[None, :],
+                        cfg.curve_max_force_n)
+    forces = np.maximum.accumulate(np.maximum(forces, ladder[:, -1:]), axis=1)
+    more = _ladder(backend, forces, width, faces, span0, cfg.settle_s, cfg)[0]
+    x_all, f_all = np.hstack([xs, more]), np.hstack([ladder, forces])
+    out: list[ForceCurve | None] = []
+    for i in range(len(width)):
+        try:
+            out.append(fit_force_curve(x_all[i], f_all[i]))
+        except ValueError:  # no spread of compressions (a probe that failed to press)
+            out.append(None)
     return out
 
 

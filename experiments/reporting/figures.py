@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from softgrasp.envs.labels.oracle_labels import OracleLabel
+from softgrasp.envs.model.generic.force_curve import hinge_line
 from softgrasp.envs.rig.trial import GraspOutcome
 from softgrasp.experiments.scoring import METHODS
 
@@ -116,12 +117,14 @@ def deformability_figure(labels: Sequence[OracleLabel], checks: Sequence[ProbeCh
         probe = labels[c.index].probe
         x = 1e3 * np.asarray(probe["displacements_m"])
         f = np.asarray(probe["forces_n"])
+        top = _draw_curve(ax, probe, f"C{k}") if "curve_forces_n" in probe else (x.max(),
+                                                                                 f.max())
         ax.plot(x, f, "o", color=f"C{k}", label="probe points")
-        xs = np.linspace(0, 1.1 * x.max(), 20)
+        xs = np.linspace(0, 1.1 * top[0], 20)
         ax.plot(xs, f.mean() + c.measured_d * (xs - x.mean()) / 1e3, "-", color=f"C{k}",
                 lw=1, label="fit")
-        ax.set_xlim(0, 1.1 * x.max())
-        ax.set_ylim(0, 1.15 * f.max())
+        ax.set_xlim(0, 1.1 * top[0])
+        ax.set_ylim(0, 1.15 * top[1])
         ax.set_title(f"{c.shape}: D = {c.measured_d:.0f} N/m\n(true {c.true_d:.0f},"
                      f" error {100 * c.d_error:+.1f}%)", fontsize=8)
         ax.tick_params(labelsize=7)
@@ -159,6 +162,22 @@ def deformability_figure(labels: Sequence[OracleLabel], checks: Sequence[ProbeCh
     return fig
 
 
+def _draw_curve(ax, probe: dict[str, Any], color: str) -> tuple[float, float]:
+    """A probe's curve stage (``ProbeSettings.curve_strain``): its points and two-slope
+    line, dashed, and the slopes in the legend; the largest compression (mm) and force."""
+    x = 1e3 * np.asarray(probe["curve_displacements_m"])
+    f = np.asarray(probe["curve_forces_n"])
+    small, large = probe["curve_small_strain_n_per_m"], probe["curve_large_strain_n_per_m"]
+    knee = 1e3 * probe["curve_knee_m"]
+    ax.plot(x, f, ".", color=color, alpha=0.6, label="curve points")
+    xs = np.linspace(0.0, 1.05 * x.max(), 60)
+    f0 = float(np.mean(f - hinge_line(x, 0.0, small, large, knee) / 1e3))
+    ax.plot(xs, f0 + hinge_line(xs, 0.0, small, large, knee) / 1e3, "--", color="k", lw=0.8,
+            label=f"two slopes {small:.0f} / {large:.0f} N/m")
+    ax.legend(fontsize=6, loc="upper left")
+    return float(x.max()), float(f.max())
+
+
 DEFORMABILITY_CAPTION = (
     "Left: the probe of {n} typical scored objects (picked at evenly spaced quantiles of"
     " the measured D among probes whose line fit is sound (R² ≥ {r2}, not refused) and"
@@ -166,7 +185,8 @@ DEFORMABILITY_CAPTION = (
     " after light touch against the compression it produced; the line is the least-squares"
     " fit whose slope is the measured D. Steeper is stiffer. Right: every scored object's"
     " D error against its true D (log axis); the grey band is ±{typ:.0f}%; crosses are the"
-    " atypical probes listed below the figure.")
+    " atypical probes listed below the figure. Where the probe pressed on (a curve stage),"
+    " its further points are small dots and the dashed line is its two-slope fit.")
 
 
 def _decade_bound(v: float) -> float:
