@@ -110,3 +110,13 @@ def test_bad_curve_settings_are_refused_with_the_field(kwargs):
     (name, value), = kwargs.items()
     with pytest.raises(ValueError, match=f"{name}={value}"):
         ProbeSettings(**kwargs)
+
+
+def test_a_slope_that_falls_below_zero_is_observed_at_its_floor():
+    from softgrasp.envs.model.generic.force_curve import LARGE_STRAIN_FLOOR, curve_observation
+
+    x = np.linspace(1e-4, 3e-3, 10)
+    c = fit_force_curve(x, hinge_line(x, 0.0, 4_000.0, -500.0, 1.5e-3))  # a yield plateau
+    assert c.large_strain_n_per_m == pytest.approx(-500.0, rel=1e-6)
+    assert curve_observation(c) == pytest.approx((4_000.0, LARGE_STRAIN_FLOOR * 4_000.0))
+    assert curve_observation(None) == (0.0, 0.0)

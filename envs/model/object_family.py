@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from softgrasp.envs.model.generic.regions import Region, parse_regions
+from softgrasp.envs.model.generic.spring_laws import FIELDS as LAW_FIELDS
 from softgrasp.envs.model.objects import (
     _FRICTION_RANGE,
     MATERIAL_DAMPING_FIELDS,
@@ -42,6 +43,7 @@ _DRAWN_FIELDS = (
     "friction",
     "strain_limit",
     "poisson_ratio",
+    *LAW_FIELDS,
 )
 
 
@@ -119,6 +121,11 @@ class ObjectFamily:
     regions: tuple[Region, ...] | None = None
     """Parts of their own material in every object drawn, as given (``ObjectSpec.regions``);
     they draw nothing, so a family's stream is the same with and without them."""
+    stiffening_strain: Range | None = None
+    stiffening_ratio: Range | None = None
+    yield_strain: Range | None = None
+    """Spring laws (``ObjectSpec``'s fields of the same names), drawn last and only where
+    given, so that a family without them draws what it always drew."""
 
     def __post_init__(self) -> None:
         given = [f for f in STIFFNESS_FIELDS if getattr(self, f) is not None]
@@ -138,6 +145,9 @@ class ObjectFamily:
         if self.nominal_friction is not None:
             check_range(f"family {self.name!r}: nominal_friction", self.nominal_friction,
                         _FRICTION_RANGE)
+        if (self.stiffening_strain is None) != (self.stiffening_ratio is None):
+            raise ValueError(f"family {self.name!r}: stiffening_strain and stiffening_ratio"
+                             " come together (a knee and the slope past it)")
 
     @property
     def documented_friction(self) -> float:
@@ -206,5 +216,8 @@ class ObjectFamily:
             drawn[name] = getattr(self, name).sample(rng)
         if self.poisson_ratio is not None:
             drawn["poisson_ratio"] = self.poisson_ratio.sample(rng)
+        for name in LAW_FIELDS:
+            if getattr(self, name) is not None:
+                drawn[name] = getattr(self, name).sample(rng)
         return ObjectSpec(shape=shape, size_m=size, mesh_path=mesh_path, regions=self.regions,
                           allow_implausible=self.allow_implausible, **drawn).check_plausible()

@@ -123,6 +123,8 @@ def deformability_figure(labels: Sequence[OracleLabel], checks: Sequence[ProbeCh
         xs = np.linspace(0, 1.1 * top[0], 20)
         ax.plot(xs, f.mean() + c.measured_d * (xs - x.mean()) / 1e3, "-", color=f"C{k}",
                 lw=1, label="fit")
+        if "curve_forces_n" in probe:
+            ax.legend(fontsize=6, loc="upper left")
         ax.set_xlim(0, 1.1 * top[0])
         ax.set_ylim(0, 1.15 * top[1])
         ax.set_title(f"{c.shape}: D = {c.measured_d:.0f} N/m\n(true {c.true_d:.0f},"
@@ -174,7 +176,6 @@ def _draw_curve(ax, probe: dict[str, Any], color: str) -> tuple[float, float]:
     f0 = float(np.mean(f - hinge_line(x, 0.0, small, large, knee) / 1e3))
     ax.plot(xs, f0 + hinge_line(xs, 0.0, small, large, knee) / 1e3, "--", color="k", lw=0.8,
             label=f"two slopes {small:.0f} / {large:.0f} N/m")
-    ax.legend(fontsize=6, loc="upper left")
     return float(x.max()), float(f.max())
 
 

@@ -22,6 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+LARGE_STRAIN_FLOOR = 0.01
+"""The least D_l / D_s an observation reads (:func:`curve_observation`)."""
+
 
 @dataclass(frozen=True)
 class ForceCurve:
@@ -131,8 +134,12 @@ def fit_force_curve(x: np.ndarray, f: np.ndarray, min_side: int = 2) -> ForceCur
 
 def curve_observation(curve: ForceCurve | None) -> tuple[float, float]:
     """(D_s, D_l) for an observation; (0, 0) where no curve was measured or it is not
-    finite (a failed probe)."""
+    finite (a failed probe). D_l reads at least ``LARGE_STRAIN_FLOOR`` D_s: a slope that
+    falls to zero or below it (an object yielding under the probe) would otherwise leave
+    the observation space, and the log that tables and regressors take of it."""
     if curve is None:
         return 0.0, 0.0
-    pair = (curve.small_strain_n_per_m, curve.large_strain_n_per_m)
-    return pair if all(math.isfinite(v) for v in pair) else (0.0, 0.0)
+    small, large = curve.small_strain_n_per_m, curve.large_strain_n_per_m
+    if not (math.isfinite(small) and math.isfinite(large) and small > 0.0):
+        return 0.0, 0.0
+    return small, max(large, LARGE_STRAIN_FLOOR * small)
