@@ -124,3 +124,23 @@ def test_a_yielding_object_is_crushed_by_its_damage_not_its_strain():
     assert hard.outcome == "crushed" and hard.permanent_strain > spec.strain_limit
     elastic = grasp_trial(ParticleBackend(), ObjectSpec(**CUBE, friction=0.6), 20.0)[0]
     assert elastic.permanent_strain is None
+
+
+def test_a_family_draws_its_laws_last_and_a_family_without_them_draws_as_before():
+    from softgrasp.envs.model.object_family import ObjectFamily
+
+    base = {"name": "f", "shapes": ["box", "sphere"], "size_m": {"low": 0.04, "high": 0.06},
+            "mass_kg": {"low": 0.05, "high": 0.1}, "youngs_modulus_pa": {"low": 1e5, "high": 2e5}}
+    laws = {"stiffening_strain": {"low": 0.01, "high": 0.03}, "stiffening_ratio": 3.0,
+            "yield_strain": {"low": 0.05, "high": 0.1}}
+    plain, lawful = ObjectFamily.from_dict(base), ObjectFamily.from_dict({**base, **laws})
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    for _ in range(5):
+        p, q = plain.sample(a), lawful.sample(b)
+        assert (p.shape, p.size_m, p.mass_kg, p.youngs_modulus_pa) == (
+            q.shape, q.size_m, q.mass_kg, q.youngs_modulus_pa)
+        assert 0.01 <= q.stiffening_strain <= 0.03 and q.stiffening_ratio == 3.0
+        assert 0.05 <= q.yield_strain <= 0.1 and p.yield_strain is None
+        a.random(3)  # the three laws drawn (a fixed one too): the streams meet again
+    with pytest.raises(ValueError, match="come together"):
+        ObjectFamily.from_dict({**base, "stiffening_strain": 0.02})
