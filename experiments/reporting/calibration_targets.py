@@ -30,7 +30,7 @@ TRACK_NAMES = {"quick": "quick demo", "quick_material": "quick demo, material ob
                "paper_displacement": "paper-displacement",
                "paper_displacement_material": "paper-displacement, material objects",
                "household": "household", "household_material": "household, material items",
-               "generic": "generic objects",
+               "generic": "generic objects", "generic_curve": "generic objects, two-slope key",
                "bullet": "PyBullet (small)",
                "bullet_material": "PyBullet (small), material objects"}
 """Results file stem -> the track's name, in the README headline's order (publish.TRACKS)."""
