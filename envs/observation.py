@@ -42,8 +42,10 @@ def observation_layout(n_forces: int, friction: bool, curve: bool
 
 
 def probe_observation(probe: DeformabilityResult, damping: DampingResult,
-                      friction: float | None) -> tuple[np.ndarray, dict[str, Any]]:
-    """The observation (float64; the env adds noise, clips and casts) and ``info["probe"]``."""
+                      friction: float | None, curve: bool = False
+                      ) -> tuple[np.ndarray, dict[str, Any]]:
+    """The observation (float64; the env adds noise, clips and casts) and ``info["probe"]``;
+    ``curve``: the layout has the two slopes (0, 0 where the probe could not fit them)."""
     # A refused damping fit is observed as 0 and flagged in info["probe"], with why.
     damping_obs = damping.damping_n_s_per_m if damping.fit_ok and math.isfinite(
         damping.damping_n_s_per_m) else 0.0
@@ -51,7 +53,7 @@ def probe_observation(probe: DeformabilityResult, damping: DampingResult,
            *probe.extent_m, *probe.sensed_forces_n, probe.displacements_m[-1]]
     if friction is not None:
         obs.append(friction)
-    if probe.curve is not None:
+    if curve:
         obs.extend(curve_observation(probe.curve))
     info = {
         "deformability_r_squared": probe.r_squared,

@@ -341,7 +341,8 @@ class SqueezeLiftEnv(gym.Env):
             friction = measure_friction(rig, spec)[0] if self.observe_friction else None
         except SimulationDiverged as exc:
             raise RuntimeError(f"the probe of {spec} diverged: {exc}") from exc
-        obs_arr, info = probe_observation(probe, damping, friction)
+        obs_arr, info = probe_observation(probe, damping, friction,
+                                          self.probe_curve_strain > 0.0)
         if len(self._probe_memo) < _PROBE_MEMO_SIZE:
             self._probe_memo[key] = (obs_arr.copy(), info)
         return obs_arr, info

@@ -120,3 +120,20 @@ def test_a_slope_that_falls_below_zero_is_observed_at_its_floor():
     assert c.large_strain_n_per_m == pytest.approx(-500.0, rel=1e-6)
     assert curve_observation(c) == pytest.approx((4_000.0, LARGE_STRAIN_FLOOR * 4_000.0))
     assert curve_observation(None) == (0.0, 0.0)
+
+
+def test_a_probe_without_a_curve_keeps_the_curve_layout():
+    from dataclasses import replace
+
+    from softgrasp.envs.observation import observation_layout, probe_observation
+    from softgrasp.envs.rig.damping_probe import measure_damping
+
+    spec = ObjectSpec(**CUBE)
+    backend = ParticleBackend()
+    probe = measure_deformability(backend, spec, CURVE)[0]
+    damping = measure_damping(backend, spec)[0]
+    names, _ = observation_layout(len(probe.forces_n), False, True)
+    obs, _ = probe_observation(replace(probe, curve=None), damping, None, curve=True)
+    assert len(obs) == len(names) and tuple(obs[-2:]) == (0.0, 0.0)
+    obs, info = probe_observation(probe, damping, None, curve=True)
+    assert obs[-2] == probe.curve.small_strain_n_per_m and "curve_knee_m" in info
