@@ -126,10 +126,10 @@ def fit_force_curve(x: np.ndarray, f: np.ndarray, min_side: int = 2) -> ForceCur
         right = (np.arange(n) > i).astype(float)
         consider(np.column_stack([ones, xs, right * xs, -right]), None, xs[i], xs[i + 1])
     assert best is not None  # the check above leaves a knee between distinct points
-    sse, (f0, small, bend), knee = best
-    ss_tot = float(np.sum((fs - fs.mean()) ** 2))
-    return ForceCurve(float(small), float(small + bend), knee,
-                      1.0 - sse / ss_tot if ss_tot > 0 else 1.0, f, x)
+    _, (f0, small, bend), knee = best
+    large = float(small + bend)
+    return ForceCurve(float(small), large, knee,
+                      _r_squared(fs, hinge_line(xs, f0, small, large, knee)), f, x)
 
 
 def curve_observation(curve: ForceCurve | None) -> tuple[float, float]:
