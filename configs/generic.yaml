@@ -21,6 +21,9 @@ env:
   observe_friction: false
   force_reference: coulomb
   force_cost: 1.0
+trial:
+  release_settle_s: 0.3   # a yielding object is lowered, released and settles 0.3 s; crushed
+                          # judges the squeeze strain it keeps (envs/rig/trial.py)
 oracle:
   batch_size: 1
   settings: {start_fraction: 0.6, growth: 1.3, max_force_n: 30.0, max_travel_m: 0.02, tol: 0.02}

@@ -130,7 +130,8 @@ class SqueezeLiftEnv(gym.Env):
     | ``lift_height_m`` | how far the object rose, m |
     | ``max_strain`` | largest squeeze strain of the object at any reading |
     | ``held_strain`` | largest squeeze strain while the object was held (what "crushed" judges) |
-    | ``permanent_strain`` | an object that yields: its damage, what "crushed" judges instead; else None |
+    | ``permanent_strain`` | an object that yields: its largest permanent spring strain after release; else None |
+    | ``residual_strain`` | an object that yields: the squeeze strain it keeps after release, what "crushed" judges; else None |
     | ``error`` | the divergence message when the outcome is "diverged", else None |
     | ``reward_success`` | reward term, see Rewards |
     | ``reward_force`` | reward term, see Rewards |
@@ -372,7 +373,8 @@ class SqueezeLiftEnv(gym.Env):
         info: dict[str, Any] = {
             "palm_travel_m": res.palm_travel_m, "lift_height_m": res.lift_height_m,
             "max_strain": res.max_strain, "held_strain": res.held_strain,
-            "permanent_strain": res.permanent_strain, "error": res.error}
+            "permanent_strain": res.permanent_strain,
+            "residual_strain": res.residual_strain, "error": res.error}
         reward, terms = grasp_reward(outcome, steady, self.reward_weights, self._obs)
         info.update(outcome=outcome, command=command, steady_force_n=steady,
                     force_reference_n=self.reward_weights.reference_n(self._obs),

@@ -78,6 +78,7 @@ _SPEED_WITHOUT_MUJOCO = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_bench_speed_without_mujoco_says_so_first_and_skips_its_rows(tmp_path):
     out = tmp_path / "speed.txt"
     proc = subprocess.run([sys.executable, "-c", _SPEED_WITHOUT_MUJOCO,

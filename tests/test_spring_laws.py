@@ -126,6 +126,56 @@ def test_a_yielding_object_is_crushed_by_its_damage_not_its_strain():
     assert elastic.permanent_strain is None
 
 
+def test_a_released_object_is_judged_by_the_squeeze_it_keeps():
+    """Yield at 2%, a limit of 1%, 8 N: a spring's rest length moves by 1.9% (the local
+    bruise) but the released cube keeps 0.6% of flattening, so the released trial succeeds
+    where the trial read at the end of the hold is crushed. The release puts the object back
+    on the ground between open palms; its residual is settled (0.3 s and 1 s of settling agree
+    to 5%)."""
+    from softgrasp.envs.rig.trial import TrialSettings, grasp_trial
+
+    spec = ObjectSpec(**CUBE, friction=0.6, yield_strain=0.02, strain_limit=0.01)
+    backend = ParticleBackend()
+    rest = backend.reset(spec)
+    released = grasp_trial(backend, spec, 8.0, settings=TrialSettings(release_settle_s=0.3))[0]
+    after = backend.sensors()
+    held = grasp_trial(ParticleBackend(), spec, 8.0)[0]
+    assert held.outcome == "crushed" and held.residual_strain is None
+    assert released.outcome == "success"
+    assert released.permanent_strain > spec.strain_limit > released.residual_strain > 0.001
+    assert after.palm_gap_m[0] == pytest.approx(rest.palm_gap_m[0], rel=1e-3)
+    assert after.lowest_z_m[0] == pytest.approx(rest.lowest_z_m[0], abs=2e-4)
+    longer = grasp_trial(ParticleBackend(), spec, 8.0,
+                         settings=TrialSettings(release_settle_s=1.0))[0]
+    assert longer.residual_strain == pytest.approx(released.residual_strain, rel=0.05)
+
+
+def test_an_elastic_squeeze_of_a_yielding_object_leaves_nothing_after_release():
+    """Yield at 30%, far beyond the 3% of this squeeze: no spring yields and the released
+    cube springs back, its residual strain under 0.1%."""
+    from softgrasp.envs.rig.trial import TrialSettings, grasp_trial
+
+    spec = ObjectSpec(**CUBE, friction=0.6, yield_strain=0.3, strain_limit=0.01)
+    out = grasp_trial(ParticleBackend(), spec, 8.0, settings=TrialSettings(release_settle_s=0.3))[0]
+    assert out.outcome == "success" and out.permanent_strain == 0.0
+    assert abs(out.residual_strain) < 1e-3
+
+
+def test_a_released_object_is_grasped_again_for_its_shake():
+    """The shake test shakes a grasp left held: a released yielding object is grasped again,
+    and holds the same accelerations as when its trial is not released."""
+    from softgrasp.envs.rig.shake import shake_after_trial
+    from softgrasp.envs.rig.trial import TrialSettings
+
+    spec = ObjectSpec(**CUBE, friction=0.6, yield_strain=0.02, strain_limit=0.03)
+    (o,), (released,) = shake_after_trial(ParticleBackend(), spec, 8.0,
+                                          trial=TrialSettings(release_settle_s=0.3))
+    _, (held,) = shake_after_trial(ParticleBackend(), spec, 8.0)
+    assert o.success and released.accel_held_m_s2 > 0
+    assert released.accel_held_m_s2 == held.accel_held_m_s2
+    assert released.lateral_accel_held_m_s2 == held.lateral_accel_held_m_s2
+
+
 def test_a_family_draws_its_laws_last_and_a_family_without_them_draws_as_before():
     from softgrasp.envs.model.object_family import ObjectFamily
 

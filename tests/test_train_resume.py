@@ -44,6 +44,7 @@ def rows(path: Path) -> list[dict[str, str]]:
     return list(csv.DictReader(io.StringIO(path.read_text())))
 
 
+@pytest.mark.slow
 def test_sb3_logs_continue_across_an_interrupt_and_resume(tmp_path):
     out = tmp_path / "runs" / "quick"
     train = [sys.executable, str(ROOT / "train.py"), "--out", str(out), "--agents", "sb3",

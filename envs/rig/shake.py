@@ -186,19 +186,34 @@ def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | 
     b = backend.batch_size
     if all(o.diverged for o in outcomes):
         return outcomes, [ShakeResult(0.0, math.nan, 0.0)] * b
+    held = np.array([o.success for o in outcomes])
+    redo, redo_error = np.zeros(b, dtype=bool), None
+    released = spec.yield_strain is not None and trial.release_settle_s > 0
+    if released:
+        # The scored trial released the object to read its damage: the same grasp again,
+        # held, is the one shaken. Its divergence is flagged as the lateral regrasp's is.
+        again = grasp_trial(backend, spec, command, control_mode, trial, lattice,
+                            release=False)
+        redo = held & np.array([o.diverged for o in again])
+        redo_error = again[int(np.argmax(redo))].error if redo.any() else None
+        held &= ~redo
     pts = backend.positions_m()
     energy = spring_energy_j(lattice, pts) if pts.shape[1] == len(lattice.points) else (
         np.full(b, math.nan))
-    held = np.array([o.success for o in outcomes])
     vertical = _vertical_ladder(backend, held.copy(), trial, cfg)
+    vertical.diverged |= redo
+    vertical.error = vertical.error or redo_error
     # NaN: no horizontal test; zeros: a grasp that did not hold holds no acceleration.
     lateral = _Ladder(np.full(b, math.nan), np.zeros(b, dtype=bool))
     if cfg.lateral and isinstance(backend, CarryBackend):
         lateral.best_m_s2 = np.zeros(b)
         if held.any():
-            again = grasp_trial(backend, spec, command, control_mode, trial, lattice)
-            lateral = _lateral_ladder(backend, held & np.array([o.success for o in again]),
-                                      trial, cfg)
+            again = grasp_trial(backend, spec, command, control_mode, trial, lattice,
+                                release=False)
+            # Held again unless it diverged; an object that yields is judged by the released
+            # trial's damage, which a grasp left held does not read.
+            again_held = np.array([o.success or (released and not o.diverged) for o in again])
+            lateral = _lateral_ladder(backend, held & again_held, trial, cfg)
             # The same grasp made again can itself diverge: that too is no grip lost.
             redo = held & np.array([o.diverged for o in again])
             if redo.any():

@@ -16,9 +16,15 @@ reading until the object first trails the palms by more than ``slip_tolerance_m`
 that loses the object lets force-mode palms close on what is left between them: that
 strain comes after the loss and makes the outcome ``dropped`` or ``slipped``, never ``crushed``.
 An object with a ``yield_strain`` (``envs/model/generic/spring_laws.py``) is damaged, not
-strained, past its limit: ``crushed`` judges the largest permanent change of a spring's rest
-length (``permanent_strain``), read when the trial ends. A squeeze may strain it far more
-and leave no damage. No release is simulated: what a release would add is reverse yield.
+strained, past its limit. With ``release_settle_s`` > 0, after the hold the palms lower it
+back to where the lift began, open to their start gap and let it settle that long:
+``crushed`` judges the squeeze strain it keeps then (``residual_strain``, the permanent
+flattening a lab measures after the grasp), that of its mean shape over the settle's second
+half. A squeeze may strain it far more and leave no damage. ``permanent_strain``, reported
+beside it, is the largest permanent change of a spring's rest length (the local bruise). With
+``release_settle_s`` = 0 (the default, the registered envs' rule), or for a caller that goes
+on with the grasp (the shake test, ``release=False``), nothing is released and
+``permanent_strain`` at the end of the hold is the damage judged.
 
 Early exit: a copy is *decided*, and its readings stop counting, as soon as its outcome
 can no longer change; the trial ends when every copy is decided (for a batch of one, at
@@ -82,6 +88,10 @@ class TrialSettings:
     """Risen less than this fraction of h at the end: dropped (else, if trailing: slipped)."""
     samples: int = 5
     """Sensor readings per phase (strain and trail are checked at each)."""
+    release_settle_s: float = 0.0
+    """An object that yields, above 0: after the hold it is lowered and released, and settles
+    this long before its damage is read (the module docstring). 0, the registered envs'
+    rule: its damage is read at the end of the hold."""
     lift_weight_scale: float = 1.0
     """From the lift's start the object's weight is this many times its own (the gravity
     scale of ``set_inertial_load``; the inertia stays the object's). Above 1 a trial must
@@ -99,6 +109,7 @@ class TrialSettings:
             "squeeze_ramp_s": NON_NEGATIVE, "squeeze_settle_s": POSITIVE,
             "approach_rate_m_s": POSITIVE, "lift_height_m": POSITIVE,
             "lift_duration_s": POSITIVE, "hold_s": NON_NEGATIVE, "slip_tolerance_m": POSITIVE,
+            "release_settle_s": NON_NEGATIVE,
             "drop_fraction": FRACTION, "samples": Bounds(1, 1000, integer=True),
             "lift_weight_scale": Bounds(1.0, 10.0), "time_budget_s": POSITIVE,
         })
@@ -129,8 +140,13 @@ class GraspOutcome:
     held_strain: float = math.nan
     """Largest squeeze strain while the object was held (what ``crushed`` judges)."""
     permanent_strain: float | None = None
-    """Of an object that yields: its damage when the trial ended (what ``crushed`` judges
-    instead); None for one that does not (NaN would make equal outcomes unequal)."""
+    """Of an object that yields: the largest permanent change of a spring's rest length over
+    that length, after the release; None for one that does not (NaN would make equal
+    outcomes unequal)."""
+    residual_strain: float | None = None
+    """Of an object that yields: the squeeze strain it keeps after release and settle, what
+    ``crushed`` judges instead of the held strain; None for one that does not, or when the
+    trial did not release it."""
     error: str | None = None
     """The divergence message of a ``diverged`` trial."""
 
@@ -203,6 +219,7 @@ def grasp_trial(
     settings: TrialSettings | None = None,
     lattice: Lattice | None = None,
     early_exit: bool = True,
+    release: bool = True,
 ) -> list[GraspOutcome]:
     """Squeeze with ``command`` (N, or m of palm travel), lift by h, hold; judge the outcome.
 
@@ -211,7 +228,8 @@ def grasp_trial(
     ``diverged`` (a batched caller retries a copy alone to tell which one blew up).
     ``early_exit=False`` runs every phase to its end even when every copy is decided (for
     benchmarks and tests): the outcomes are the same, all but ``wall_time_s``, unless the
-    pass diverges after every copy was decided.
+    pass diverges after every copy was decided. ``release=False`` leaves an object that
+    yields held at the end (the module docstring).
     """
     if control_mode not in CONTROL_MODES:
         raise ValueError(f"control_mode={control_mode!r} is unknown; allowed: {CONTROL_MODES}")
@@ -227,7 +245,7 @@ def grasp_trial(
     with time_budget.limit(cfg.time_budget_s, "trial") as budget:
         try:
             return _squeeze_lift_hold(backend, spec, cmd, control_mode, cfg, lattice, wall0,
-                                      early_exit)
+                                      early_exit, release)
         except SimulationDiverged as exc:
             failure, sim_s = str(exc), exc.time_s
         except time_budget.TimeBudgetExceeded as exc:
@@ -259,7 +277,8 @@ class _Last:
 
 def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
                        control_mode: str, cfg: TrialSettings, lattice: Lattice | None,
-                       wall0: float, early_exit: bool = True) -> list[GraspOutcome]:
+                       wall0: float, early_exit: bool = True, release: bool = True
+                       ) -> list[GraspOutcome]:
     b = backend.batch_size
     rest = backend.reset(spec, lattice)
     rest_pts = backend.positions_m()
@@ -329,9 +348,13 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
     rows = np.arange(len(strains))[:, None] < at.readings[None, :]
     max_strain = np.max(np.where(rows, strain, -np.inf), axis=0)
     risen, trail = at.risen, at.trail
+    residual = None
+    if yields and release and cfg.release_settle_s > 0:
+        residual = _release_and_settle(backend, rest, before, rest_pts, cfg)
     wall = time.perf_counter() - wall0
     damage = backend.permanent_strain() if yields else None
-    crushed = damage > spec.strain_limit if yields else held_strain > spec.strain_limit
+    judged = held_strain if not yields else damage if residual is None else residual
+    crushed = judged > spec.strain_limit
     outcomes = []
     for i in range(b):
         if crushed[i]:
@@ -355,6 +378,28 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
                 sim_time_s=float(at.time_s[i] - rest.time_s),
                 held_strain=float(held_strain[i]),
                 permanent_strain=None if damage is None else float(damage[i]),
+                residual_strain=None if residual is None else float(residual[i]),
             )
         )
     return outcomes
+
+
+def _release_and_settle(backend: GraspBackend, rest: Sensors, before: Sensors,
+                        rest_pts: np.ndarray, cfg: TrialSettings) -> np.ndarray:
+    """Lower the object to where the lift began, open the palms to their start gap and let
+    it settle; return (B,) the squeeze strain it keeps (a dropped copy is lowered onto the
+    ground too: the palms move, it does not)."""
+    backend.lift_to(before.lift_z_m, cfg.lift_duration_s)
+    lowered = backend.advance(cfg.lift_duration_s)
+    backend.squeeze_gap(rest.palm_gap_m, cfg.approach_rate_m_s)
+    backend.advance(max(float(np.max(rest.palm_gap_m - lowered.palm_gap_m)), 0.0)
+                    / cfg.approach_rate_m_s)
+    # The released object rings (its own damping is light): the strain of its mean shape
+    # over the settle's second half is its settled one; the extent of a ringing shape, and
+    # so a mean of strains, reads wider than it rests.
+    backend.advance(cfg.release_settle_s / 2.0)
+    shapes = []
+    for _ in range(2 * cfg.samples):
+        backend.advance(cfg.release_settle_s / (4.0 * cfg.samples))
+        shapes.append(backend.positions_m())
+    return squeeze_strain(rest_pts, np.mean(shapes, axis=0))
