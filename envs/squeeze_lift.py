@@ -190,6 +190,9 @@ class SqueezeLiftEnv(gym.Env):
 
     * v2, option (the defaults unchanged): ``probe_curve_strain`` adds the probe's two
       slopes to the observation and its curve to ``info["probe"]``.
+    * v2, option (the defaults unchanged): ``TrialSettings.release_settle_s`` releases an
+      object that yields after the hold and judges the strain it keeps; info gains
+      ``residual_strain`` (None unless released).
 
     Earlier versions were revised in place before this table followed Gymnasium's rule
     (the two "v0, revised" lines above changed outcomes and info without a new id); from v2

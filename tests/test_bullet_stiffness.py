@@ -15,6 +15,8 @@ from softgrasp.envs.physics.bullet.quiet import BulletClient
 from softgrasp.envs.physics.bullet.quiet import pybullet as p
 from softgrasp.envs.physics.bullet.stiffness import (
     bending_pairs,
+    bullet_constants,
+    bullet_damping_n_s_per_m,
     bullet_static_stiffness_n_per_m,
     network_stiffness_matrix,
     tet_edges,
@@ -40,6 +42,31 @@ def test_one_cell_is_the_sum_of_its_crossing_links(bending_fraction: float) -> N
     truth = (19.0 / 3.0 + 3.0 * bending_fraction) * K
     assert bullet_static_stiffness_n_per_m(lat, bending_fraction) == pytest.approx(truth,
                                                                                    rel=1e-12)
+
+
+@pytest.mark.parametrize("bending_fraction", [0.0, 0.25, 1.0])
+def test_bullet_damps_every_link_of_one_cell_alike(bending_fraction: float) -> None:
+    # Bullet's dampers are every link at the one mu, the bending links too: the cell's
+    # damping is (19/3 + 3) mu with bending links, 19/3 mu without, whatever their k.
+    lat = discretize(CELL, alpha_m=CELL_ALPHA_M)
+    mu = bullet_constants(lat, bending_fraction)[1]
+    links = 19.0 / 3.0 + (3.0 if bending_fraction > 0 else 0.0)
+    assert bullet_damping_n_s_per_m(lat, bending_fraction) == pytest.approx(links * mu,
+                                                                            rel=1e-12)
+
+
+def test_bullet_damps_a_material_object_more_than_its_kelvin_relation() -> None:
+    # Without bending links the dampers are the springs' shape: c = mu / k D exactly. The
+    # bending links carry a quarter of k but all of mu, so the object's damping exceeds it.
+    spec = ObjectSpec("box", (0.04,) * 3, 0.064, youngs_modulus_pa=2e5,
+                      retardation_time_s=2e-3, lattice_spacing_m=0.01)
+    lat = discretize(spec)
+    kelvin = 2e-3 * bullet_static_stiffness_n_per_m(lat, 0.0)
+    assert bullet_damping_n_s_per_m(lat, 0.0) == pytest.approx(kelvin, rel=1e-9)
+    assert bullet_damping_n_s_per_m(lat, 0.25) > 2.0 * kelvin
+    undamped = ObjectSpec("box", (0.04,) * 3, 0.064, youngs_modulus_pa=2e5,
+                          lattice_spacing_m=0.01)
+    assert bullet_damping_n_s_per_m(discretize(undamped), 0.25) == 0.0
 
 
 def test_network_matrix_of_the_lattice_springs_is_the_particle_matrix() -> None:

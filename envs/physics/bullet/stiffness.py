@@ -23,6 +23,12 @@ cannot carry the lattice's per-spring constants: :func:`bullet_constants` instea
 so that this network's D equals the particle lattice's (the same E or target D on both
 engines), and the dampers keep the lattice's mu/k.
 
+Damping: Bullet damps every link, bending links too, with the one ``springDampingStiffness``
+mu along the link (``btDeformableMassSpringForce::addScaledDampingForce`` with
+``springDampingAllDirections=0``). Its object damping between the plates is then this
+network solved with every link at mu, :func:`bullet_damping_n_s_per_m`, not the Kelvin
+relation mu/k D, which holds only without bending links.
+
 Why D differs between the backends in the paper mode: a Kuhn split of a cubic cell has
 one body diagonal and six face diagonals per cell (every cell split the same way), the
 lattice's Kelvin set has all 12 face diagonals (and the body diagonals where asked); the
@@ -116,3 +122,14 @@ def _network_d(lattice: Lattice, pairs: np.ndarray, stiff: np.ndarray) -> float:
     k = network_stiffness_matrix(lattice.points, pairs, stiff)
     minus = _held(lattice)[0]
     return float((k @ _unit_squeeze(lattice, k))[3 * minus].sum())
+
+
+def bullet_damping_n_s_per_m(lattice: Lattice, bending_fraction: float) -> float:
+    """Bullet's own object damping c (N·s/m) for ``lattice`` between rigid gripping x plates:
+    its damper network, every link (tet edges and bending links) at the one mu, solved as D
+    is (the module docstring). 0 for an undamped object."""
+    k, mu = bullet_constants(lattice, bending_fraction)
+    if mu == 0.0:
+        return 0.0
+    pairs, _ = _links(lattice, bending_fraction, k)
+    return mu * _network_d(lattice, pairs, np.ones(len(pairs)))
