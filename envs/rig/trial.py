@@ -187,14 +187,21 @@ def squeeze_strain(rest_m: np.ndarray, points_m: np.ndarray) -> np.ndarray:
     along x shows its compression. ``rest_m`` and ``points_m`` are (B, N, 3) positions.
     """
     a = rest_m - rest_m.mean(axis=1, keepdims=True)
+    body = body_frame(rest_m, points_m)
+    return 1.0 - np.ptp(body[:, :, 0], axis=1) / np.ptp(a[:, :, 0], axis=1)
+
+
+def body_frame(rest_m: np.ndarray, points_m: np.ndarray) -> np.ndarray:
+    """(B, N, 3) the present shape in the rest shape's frame: centred, and turned back by
+    the best-fit rotation of rest onto present (Kabsch)."""
+    a = rest_m - rest_m.mean(axis=1, keepdims=True)
     p = points_m - points_m.mean(axis=1, keepdims=True)
     u, _, vt = np.linalg.svd(np.einsum("bni,bnj->bij", a, p))
     # R maps rest to present (p ≈ R a); a reflection is no rotation: flip the last axis.
     flip = np.sign(np.linalg.det(np.einsum("bij,bjk->bik", u, vt)))
     vt[:, 2, :] *= flip[:, None]
     rot = np.einsum("bji,bkj->bik", vt, u)  # V diag(1, 1, flip) U^T
-    body = np.einsum("bni,bij->bnj", p, rot)  # p @ R: the present shape in the rest frame
-    return 1.0 - np.ptp(body[:, :, 0], axis=1) / np.ptp(a[:, :, 0], axis=1)
+    return np.einsum("bni,bij->bnj", p, rot)  # p @ R
 
 
 def close_gap(backend: GraspBackend, rest: Sensors, gap_m: np.ndarray, rate_m_s: float) -> float:
@@ -394,12 +401,12 @@ def _release_and_settle(backend: GraspBackend, rest: Sensors, before: Sensors,
     backend.squeeze_gap(rest.palm_gap_m, cfg.approach_rate_m_s)
     backend.advance(max(float(np.max(rest.palm_gap_m - lowered.palm_gap_m)), 0.0)
                     / cfg.approach_rate_m_s)
-    # The released object rings (its own damping is light): the strain of its mean shape
-    # over the settle's second half is its settled one; the extent of a ringing shape, and
-    # so a mean of strains, reads wider than it rests.
+    # The released object rings (its own damping is light) and may roll: the strain of its
+    # mean shape in its own frame over the settle's second half is its settled one; the
+    # extent of a ringing shape, and so a mean of strains, reads wider than it rests.
     backend.advance(cfg.release_settle_s / 2.0)
     shapes = []
     for _ in range(2 * cfg.samples):
         backend.advance(cfg.release_settle_s / (4.0 * cfg.samples))
-        shapes.append(backend.positions_m())
+        shapes.append(body_frame(rest_pts, backend.positions_m()))
     return squeeze_strain(rest_pts, np.mean(shapes, axis=0))
