@@ -32,6 +32,8 @@ from softgrasp.envs.util.validation import FRACTION, NON_NEGATIVE, POSITIVE, Bou
 
 # An x face at rest: the particles within this share of the width of the extreme x.
 _FACE_BAND = 0.01
+# A ladder top that did not compress still gives the curve stage a finite secant D to aim by.
+_MIN_COMPRESSION_M = 1e-9
 
 
 @dataclass(frozen=True)
@@ -342,7 +344,8 @@ def _curve_stage(backend: GraspBackend, ladder: np.ndarray, xs: np.ndarray, trie
         return [None] * len(width)
     d = np.array([next((t for t in ti if t["fit_ok"]), ti[-1])["deformability_n_per_m"]
                   for ti in tries])
-    d = np.where(np.isfinite(d) & (d > 0), d, ladder[:, -1] / np.maximum(xs[:, -1], 1e-9))
+    secant = ladder[:, -1] / np.maximum(xs[:, -1], _MIN_COMPRESSION_M)
+    d = np.where(np.isfinite(d) & (d > 0), d, secant)
     reach = np.maximum(cfg.curve_strain * width - xs[:, -1], 0.0)
     steps = np.arange(1, cfg.curve_points + 1) / cfg.curve_points
     forces = np.minimum(ladder[:, -1:] + (d * reach)[:, None] * steps[None, :],
