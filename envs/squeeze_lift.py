@@ -130,8 +130,8 @@ class SqueezeLiftEnv(gym.Env):
     | ``lift_height_m`` | how far the object rose, m |
     | ``max_strain`` | largest squeeze strain of the object at any reading |
     | ``held_strain`` | largest squeeze strain while the object was held (what "crushed" judges) |
-    | ``permanent_strain`` | an object that yields: its largest permanent spring strain after release; else None |
-    | ``residual_strain`` | an object that yields: the squeeze strain it keeps after release, what "crushed" judges; else None |
+    | ``permanent_strain`` | an object that yields: its largest permanent spring strain (after the release, if released); else None |
+    | ``residual_strain`` | only when a yielding object was released (``TrialSettings.release_settle_s``): the squeeze strain it keeps, what "crushed" judges |
     | ``error`` | the divergence message when the outcome is "diverged", else None |
     | ``reward_success`` | reward term, see Rewards |
     | ``reward_force`` | reward term, see Rewards |
@@ -191,8 +191,8 @@ class SqueezeLiftEnv(gym.Env):
     * v2, option (the defaults unchanged): ``probe_curve_strain`` adds the probe's two
       slopes to the observation and its curve to ``info["probe"]``.
     * v2, option (the defaults unchanged): ``TrialSettings.release_settle_s`` releases an
-      object that yields after the hold and judges the strain it keeps; info gains
-      ``residual_strain`` (None unless released).
+      object that yields after the hold and judges the strain it keeps; the info of such
+      a step gains ``residual_strain``.
 
     Earlier versions were revised in place before this table followed Gymnasium's rule
     (the two "v0, revised" lines above changed outcomes and info without a new id); from v2
@@ -376,8 +376,9 @@ class SqueezeLiftEnv(gym.Env):
         info: dict[str, Any] = {
             "palm_travel_m": res.palm_travel_m, "lift_height_m": res.lift_height_m,
             "max_strain": res.max_strain, "held_strain": res.held_strain,
-            "permanent_strain": res.permanent_strain,
-            "residual_strain": res.residual_strain, "error": res.error}
+            "permanent_strain": res.permanent_strain, "error": res.error}
+        if res.residual_strain is not None:  # a released trial's only: the defaults unchanged
+            info["residual_strain"] = res.residual_strain
         reward, terms = grasp_reward(outcome, steady, self.reward_weights, self._obs)
         info.update(outcome=outcome, command=command, steady_force_n=steady,
                     force_reference_n=self.reward_weights.reference_n(self._obs),

@@ -176,6 +176,25 @@ def test_a_released_object_is_grasped_again_for_its_shake():
     assert released.lateral_accel_held_m_s2 == held.lateral_accel_held_m_s2
 
 
+def test_the_env_reports_the_residual_of_a_released_trial_only():
+    """A released trial's info carries the residual strain it was judged by; the env's
+    defaults release nothing and their info has no such key."""
+    from softgrasp.envs.rig.trial import TrialSettings
+    from softgrasp.envs.squeeze_lift import SqueezeLiftEnv
+
+    spec = ObjectSpec(**CUBE, friction=0.6, yield_strain=0.02, strain_limit=0.01)
+    infos = []
+    for trial in (TrialSettings(release_settle_s=0.3), None):
+        env = SqueezeLiftEnv(backend="particles", object_family=[spec], trial_settings=trial)
+        env.reset(seed=0)
+        infos.append(env.step(env.action_space.sample() * 0.0)[4])
+        env.close()
+    released, held = infos
+    assert isinstance(released["residual_strain"], float)
+    assert abs(released["residual_strain"]) < 1e-3  # this squeeze does not yield the cube
+    assert "residual_strain" not in held and held["permanent_strain"] == 0.0
+
+
 def test_a_family_draws_its_laws_last_and_a_family_without_them_draws_as_before():
     from softgrasp.envs.model.object_family import ObjectFamily
 
