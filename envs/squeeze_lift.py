@@ -131,13 +131,15 @@ class SqueezeLiftEnv(gym.Env):
     | ``max_strain`` | largest squeeze strain of the object at any reading |
     | ``held_strain`` | largest squeeze strain while the object was held (what "crushed" judges) |
     | ``permanent_strain`` | an object that yields: its largest permanent spring strain (after the release, if released); else None |
-    | ``residual_strain`` | only when a yielding object was released (``TrialSettings.release_settle_s``): the squeeze strain it keeps, what "crushed" judges |
     | ``error`` | the divergence message when the outcome is "diverged", else None |
     | ``reward_success`` | reward term, see Rewards |
     | ``reward_force`` | reward term, see Rewards |
     | ``reward_failure`` | reward term, see Rewards |
     | ``force_reference_n`` | F_ref of the force term, N (see Rewards) |
     | ``object`` | the true ``ObjectSpec`` as a dict — for analysis only, never observed |
+
+    A step that released a yielding object (``TrialSettings.release_settle_s``) also has
+    ``residual_strain``, the squeeze strain it keeps, which "crushed" judges.
 
     ``reset`` returns ``info`` with ``object`` and ``probe``: D's fit (R², points,
     ``deformability_fit_ok`` with ``deformability_reason``, lifted or not, attempts; a refused
