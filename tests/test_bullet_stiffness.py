@@ -69,6 +69,30 @@ def test_bullet_damps_a_material_object_more_than_its_kelvin_relation() -> None:
     assert bullet_damping_n_s_per_m(discretize(undamped), 0.25) == 0.0
 
 
+@pytest.mark.parametrize("bending_fraction", [0.0, 0.25, 1.0])
+def test_the_object_damping_map_gives_bullet_the_kelvin_damping(bending_fraction: float) -> None:
+    # damping_map="object": Bullet's own damping, every link at mu, is mu / k D of its
+    # network: the one cell's (19/3 + 3 f) mu_paper, the material cube's tau D.
+    cell = discretize(CELL, alpha_m=CELL_ALPHA_M)
+    paper = (19.0 / 3.0 + 3.0 * bending_fraction) * CELL.spring_damping_n_s_per_m
+    assert bullet_damping_n_s_per_m(cell, bending_fraction, "object") == pytest.approx(
+        paper, rel=1e-12)
+    spec = ObjectSpec("box", (0.04,) * 3, 0.064, youngs_modulus_pa=2e5,
+                      retardation_time_s=2e-3, lattice_spacing_m=0.01)
+    lat = discretize(spec)
+    kelvin = 2e-3 * bullet_static_stiffness_n_per_m(lat, bending_fraction)
+    assert bullet_damping_n_s_per_m(lat, bending_fraction, "object") == pytest.approx(
+        kelvin, rel=1e-9)
+    # The map changes mu only: k, and with it D, stay.
+    assert (bullet_constants(lat, bending_fraction, "object")[0]
+            == bullet_constants(lat, bending_fraction)[0])
+
+
+def test_a_bad_damping_map_fails_with_its_field() -> None:
+    with pytest.raises(ValueError, match="damping_map='springs'"):
+        BulletSettings(damping_map="springs")
+
+
 def test_network_matrix_of_the_lattice_springs_is_the_particle_matrix() -> None:
     lat = discretize(SPHERE)
     k = np.full(len(lat.springs), lat.spring_stiffness_n_per_m)

@@ -219,7 +219,7 @@ class BulletBackend(CameraViews):
         s = self.settings
         if self._unchecked_dt_s is not None:
             return float(self._unchecked_dt_s)
-        k_mu = bullet_constants(lat, s.bending_fraction)
+        k_mu = bullet_constants(lat, s.bending_fraction, s.damping_map)
         largest = max_stable_dt_s(lat, k_mu)
         detail = ""
         if self._requested_dt_s is not None:

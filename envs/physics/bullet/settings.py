@@ -17,11 +17,18 @@ import numpy as np
 
 from softgrasp.envs.model.lattice import Lattice
 from softgrasp.envs.physics.base import SHARED_SETTING_BOUNDS, DivergenceLimits
-from softgrasp.envs.util.validation import NON_NEGATIVE, POSITIVE, Bounds, validate_fields
+from softgrasp.envs.util.validation import (
+    NON_NEGATIVE,
+    POSITIVE,
+    Bounds,
+    check_choice,
+    validate_fields,
+)
 
 # (damping ratio zeta, largest r = dt sqrt(k / m_node) that held): the last stable r of
 # every object of the stability sweep at that zeta (docs/measurements.md, 'Bullet
 # stability'; 64 nodes set the zeta = 0 bound).
+DAMPING_MAPS = ("per_link", "object")
 STABLE_RATIO_TABLE = ((0.0, 0.5), (0.05, 0.7), (0.1, 0.8), (0.2, 1.1))
 
 
@@ -37,6 +44,12 @@ class BulletSettings:
     bending_fraction: float = 0.25
     """Bullet bending-spring stiffness as a fraction of k (measured with k/4:
     docs/measurements.md, 'Design notes')."""
+    damping_map: str = "per_link"
+    """How the object's damping becomes Bullet's one ``springDampingStiffness`` mu, which
+    Bullet applies to every link, bending links too (``stiffness.bullet_damping_n_s_per_m``):
+    "per_link", the lattice's mu/k times Bullet's k (every published Bullet result); "object",
+    the mu at which Bullet's own object damping is the Kelvin relation mu/k D of its network
+    (docs/bullet_backend.md, 'Which damping Bullet applies')."""
     collision_margin_m: float = 0.001
     """Soft-body collision margin, m: the palms and ground stop this far from the nodes."""
     palm_lateral_friction: float = 1.0
@@ -115,8 +128,9 @@ class BulletSettings:
     count as a blow-up (a bounding sphere: a toppled object is no blow-up)."""
 
     def __post_init__(self) -> None:
+        check_choice("damping_map", self.damping_map, DAMPING_MAPS)
         validate_fields(self, {name: _SETTINGS_BOUNDS.get(name, POSITIVE)
-                               for name in self.__dataclass_fields__})
+                               for name in self.__dataclass_fields__ if name != "damping_map"})
 
     @property
     def divergence(self) -> DivergenceLimits:

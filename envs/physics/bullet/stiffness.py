@@ -75,15 +75,25 @@ def bending_pairs(num_nodes: int, edges: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=16)
-def bullet_constants(lattice: Lattice, bending_fraction: float) -> tuple[float, float]:
+def bullet_constants(lattice: Lattice, bending_fraction: float,
+                     damping_map: str = "per_link") -> tuple[float, float]:
     """(k, mu) of Bullet's elastic links for ``lattice``: the paper's k and mu, or in the
     material and target modes the k at which this network's D is the lattice's, with the
-    lattice's mu / k (the module docstring). Cached per lattice object."""
+    lattice's mu / k (the module docstring). ``damping_map="object"`` (``BulletSettings``)
+    instead takes the mu at which Bullet's own object damping, every link at mu, is
+    mu / k D of this network. Cached per lattice object."""
     if lattice.uniform_springs:
-        return float(lattice.spring_stiffness_n_per_m), float(lattice.spring_damping_n_s_per_m)
-    unit = _network_d(lattice, *_links(lattice, bending_fraction, 1.0))
-    k = static_stiffness_n_per_m(lattice) / unit
-    return k, k * lattice.spring_damping_n_s_per_m / lattice.spring_stiffness_n_per_m
+        k = float(lattice.spring_stiffness_n_per_m)
+        mu = float(lattice.spring_damping_n_s_per_m)
+    else:
+        unit = _network_d(lattice, *_links(lattice, bending_fraction, 1.0))
+        k = static_stiffness_n_per_m(lattice) / unit
+        mu = k * lattice.spring_damping_n_s_per_m / lattice.spring_stiffness_n_per_m
+    if damping_map == "object" and mu > 0.0:
+        pairs, stiff = _links(lattice, bending_fraction, k)
+        kelvin = mu / k * _network_d(lattice, pairs, stiff)
+        mu = kelvin / _network_d(lattice, pairs, np.ones(len(pairs)))
+    return k, mu
 
 
 def bullet_springs(lattice: Lattice, bending_fraction: float) -> tuple[np.ndarray, np.ndarray]:
@@ -124,11 +134,12 @@ def _network_d(lattice: Lattice, pairs: np.ndarray, stiff: np.ndarray) -> float:
     return float((k @ _unit_squeeze(lattice, k))[3 * minus].sum())
 
 
-def bullet_damping_n_s_per_m(lattice: Lattice, bending_fraction: float) -> float:
+def bullet_damping_n_s_per_m(lattice: Lattice, bending_fraction: float,
+                             damping_map: str = "per_link") -> float:
     """Bullet's own object damping c (N·s/m) for ``lattice`` between rigid gripping x plates:
     its damper network, every link (tet edges and bending links) at the one mu, solved as D
     is (the module docstring). 0 for an undamped object."""
-    k, mu = bullet_constants(lattice, bending_fraction)
+    k, mu = bullet_constants(lattice, bending_fraction, damping_map)
     if mu == 0.0:
         return 0.0
     pairs, _ = _links(lattice, bending_fraction, k)

@@ -102,7 +102,7 @@ def build_soft(c: BulletClient, s: BulletSettings, lat: Lattice, tmpdir: Path) -
     """Load ``lat`` as a mass-spring soft body; returns (body id, its frictionCoeff)."""
     spec = lat.spec
     vtk = lat.to_vtk_tetra(tmpdir / "object.vtk")
-    k, mu = bullet_constants(lat, s.bending_fraction)
+    k, mu = bullet_constants(lat, s.bending_fraction, s.damping_map)
     friction = spec.friction / s.palm_lateral_friction
     with silence_stdout():
         # Raised by the collision margin, the nodes start at rest just touching the
