@@ -142,3 +142,16 @@ def test_large_additive_scale_is_allowed_but_not_multiplicative():
     GripSB3Settings(residual_form="additive", residual_scale=MAX_LOG_SCALE + 1)
     with pytest.raises(ValueError, match="residual_scale"):
         GripSB3Settings(residual_form="multiplicative", residual_scale=MAX_LOG_SCALE + 1)
+
+
+def test_a_grip_model_learns_without_a_temp_folder(env, tmp_path, monkeypatch):
+    # SB3's default logger makes an empty SB3-<time> folder in the temp dir at every learn().
+    import tempfile
+
+    from softgrasp.agents.grip.sb3 import make_model
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    model = make_model(env, GripSB3Settings(algorithm="SAC", total_timesteps=4))
+    model.learn(4)
+    assert model.num_timesteps == 4
+    assert list(tmp_path.glob("SB3-*")) == []

@@ -258,6 +258,7 @@ def behaviour_clone(model: Any, features: np.ndarray, actions: np.ndarray, epoch
 
 def make_model(env: gym.Env, settings: GripSB3Settings) -> Any:
     import stable_baselines3 as sb3
+    from stable_baselines3.common.logger import Logger
 
     cls = getattr(sb3, settings.algorithm)
     kwargs: dict[str, Any] = {"learning_rate": settings.learning_rate, "gamma": settings.gamma,
@@ -266,4 +267,8 @@ def make_model(env: gym.Env, settings: GripSB3Settings) -> Any:
         kwargs.update(n_steps=500, batch_size=100)
     else:
         kwargs.update(learning_starts=500, train_freq=1)
-    return cls("MlpPolicy", env, **kwargs)
+    model = cls("MlpPolicy", env, **kwargs)
+    # SB3's own default logger makes an empty SB3-<time> folder in the temp dir at every
+    # learn() call; this model logs nothing.
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
