@@ -41,6 +41,7 @@ from softgrasp.envs.model.stiffness import static_stiffness_n_per_m  # noqa: E40
 from softgrasp.envs.physics import make_backend  # noqa: E402
 from softgrasp.envs.physics.bullet.settings import BulletSettings  # noqa: E402
 from softgrasp.envs.physics.bullet.stiffness import bullet_damping_n_s_per_m  # noqa: E402
+from softgrasp.envs.physics.particles.settings import ParticleSettings  # noqa: E402
 from softgrasp.envs.rig.damping_probe import DampingProbeSettings, measure_damping  # noqa: E402
 from softgrasp.envs.rig.trial import close_to_touch  # noqa: E402
 
@@ -52,6 +53,8 @@ OSCILLATION_RUNS = (("particles", 5.0, None), ("bullet", 5.0, 8e-4), ("bullet", 
                     ("bullet", 5.0, 4e-4))
 """(backend, frequency Hz, step s; None: the backend's own)."""
 PRELOAD_N = 3.0
+DEFAULT_SETTINGS = {"particles": ParticleSettings, "bullet": BulletSettings}
+"""Each backend's settings class: its defaults without opening a backend."""
 
 
 def cube(tau_s: float) -> ObjectSpec:
@@ -63,7 +66,7 @@ def oscillation_fit(name: str, spec: ObjectSpec, freq_hz: float, dt_s: float | N
                     ) -> tuple[np.ndarray, float, float]:
     """(f0, D, c) fitted to the raw palm force of the driven gap, the fit's R² and the
     compression amplitude reached (m)."""
-    settings = dataclasses.replace(make_backend(name).settings, force_filter_tau_s=0.0)
+    settings = dataclasses.replace(DEFAULT_SETTINGS[name](), force_filter_tau_s=0.0)
     backend = make_backend(name, settings=settings, **({} if dt_s is None else {"dt_s": dt_s}))
     rest = backend.reset(spec)
     close_to_touch(backend, rest, 0.2)
@@ -127,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
           " estimate (N s/m) | fit | reason |")
     print("|---|---|---|---|---|---|---|---|")
     for name in ("particles", "bullet"):
-        lag = make_backend(name).settings.force_filter_tau_s
+        lag = DEFAULT_SETTINGS[name]().force_filter_tau_s
         top = default.compression_m / (default.ramp_s + max(default.settle_taus * lag,
                                                            default.min_settle_s) + MIN_WINDOW_S)
         scale = min(1.0, top / max(default.speeds_m_s))

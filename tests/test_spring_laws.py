@@ -187,7 +187,7 @@ def test_the_env_reports_the_residual_of_a_released_trial_only():
     for trial in (TrialSettings(release_settle_s=0.3), None):
         env = SqueezeLiftEnv(backend="particles", object_family=[spec], trial_settings=trial)
         env.reset(seed=0)
-        infos.append(env.step(env.action_space.sample() * 0.0)[4])
+        infos.append(env.step(np.zeros(env.action_space.shape, dtype=np.float32))[4])
         env.close()
     released, held = infos
     assert isinstance(released["residual_strain"], float)

@@ -48,7 +48,12 @@ from softgrasp.envs.physics.base import (
     SimulationDiverged,
     lift_peak_accel_m_s2,
 )
-from softgrasp.envs.rig.trial import GraspOutcome, TrialSettings, grasp_trial
+from softgrasp.envs.rig.trial import (
+    GraspOutcome,
+    TrialSettings,
+    grasp_trial,
+    released_after_hold,
+)
 from softgrasp.envs.util.validation import POSITIVE, Bounds, check_bool, validate_fields
 
 
@@ -117,6 +122,18 @@ class _Ladder:
     best_m_s2: np.ndarray
     diverged: np.ndarray
     error: str | None = None
+
+    def flag(self, redo: np.ndarray, error: str | None) -> None:
+        """Mark the copies ``redo`` diverged too (a regrasp's divergence is no grip lost)."""
+        self.diverged |= redo
+        self.error = self.error or error
+
+
+def _regrasp_diverged(held: np.ndarray, again: list[GraspOutcome]
+                      ) -> tuple[np.ndarray, str | None]:
+    """The held copies whose grasp made again diverged, and the first one's message."""
+    redo = held & np.array([o.diverged for o in again])
+    return redo, again[int(np.argmax(redo))].error if redo.any() else None
 
 
 def _trail_m(backend: GraspBackend) -> np.ndarray:
@@ -188,21 +205,19 @@ def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | 
         return outcomes, [ShakeResult(0.0, math.nan, 0.0)] * b
     held = np.array([o.success for o in outcomes])
     redo, redo_error = np.zeros(b, dtype=bool), None
-    released = spec.yield_strain is not None and trial.release_settle_s > 0
+    released = released_after_hold(spec, trial)
     if released:
         # The scored trial released the object to read its damage: the same grasp again,
         # held, is the one shaken. Its divergence is flagged as the lateral regrasp's is.
         again = grasp_trial(backend, spec, command, control_mode, trial, lattice,
                             release=False)
-        redo = held & np.array([o.diverged for o in again])
-        redo_error = again[int(np.argmax(redo))].error if redo.any() else None
+        redo, redo_error = _regrasp_diverged(held, again)
         held &= ~redo
     pts = backend.positions_m()
     energy = spring_energy_j(lattice, pts) if pts.shape[1] == len(lattice.points) else (
         np.full(b, math.nan))
     vertical = _vertical_ladder(backend, held.copy(), trial, cfg)
-    vertical.diverged |= redo
-    vertical.error = vertical.error or redo_error
+    vertical.flag(redo, redo_error)
     # NaN: no horizontal test; zeros: a grasp that did not hold holds no acceleration.
     lateral = _Ladder(np.full(b, math.nan), np.zeros(b, dtype=bool))
     if cfg.lateral and isinstance(backend, CarryBackend):
@@ -215,10 +230,7 @@ def shake_after_trial(backend: GraspBackend, spec: ObjectSpec, command: float | 
             again_held = np.array([o.success or (released and not o.diverged) for o in again])
             lateral = _lateral_ladder(backend, held & again_held, trial, cfg)
             # The same grasp made again can itself diverge: that too is no grip lost.
-            redo = held & np.array([o.diverged for o in again])
-            if redo.any():
-                lateral.diverged |= redo
-                lateral.error = lateral.error or again[int(np.argmax(redo))].error
+            lateral.flag(*_regrasp_diverged(held, again))
     return outcomes, [
         ShakeResult(float(a), float(e), float(h), bool(dv), bool(dl),
                     vertical.error if dv else lateral.error if dl else None)

@@ -356,7 +356,7 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
     max_strain = np.max(np.where(rows, strain, -np.inf), axis=0)
     risen, trail = at.risen, at.trail
     residual = None
-    if yields and release and cfg.release_settle_s > 0:
+    if release and released_after_hold(spec, cfg):
         residual = _release_and_settle(backend, rest, before, rest_pts, cfg)
     wall = time.perf_counter() - wall0
     damage = backend.permanent_strain() if yields else None
@@ -389,6 +389,12 @@ def _squeeze_lift_hold(backend: GraspBackend, spec: ObjectSpec, cmd: np.ndarray,
             )
         )
     return outcomes
+
+
+def released_after_hold(spec: ObjectSpec, cfg: TrialSettings) -> bool:
+    """Whether a trial of ``spec`` under ``cfg`` releases it after the hold and judges the
+    strain it keeps (the module docstring)."""
+    return spec.yield_strain is not None and cfg.release_settle_s > 0
 
 
 def _release_and_settle(backend: GraspBackend, rest: Sensors, before: Sensors,
